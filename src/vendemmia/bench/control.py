@@ -1,0 +1,209 @@
+"""Benchmark of the full control tick on the farming robot (n = 21).
+
+A realistic closed loop on a perfect kinematic plant (q ← q + Ts q̇): both arms track moving
+targets under admittance, the right arm is pushed now and then (and hand-guided for a while),
+the head follows a point, and the targets periodically drive joints against their limits.
+Every tick is timed whole (kinematics + task assembly + HQP). The hierarchies of the same
+ticks are then solved again by a straightforward cascade through qpsolvers with OSQP and
+with quadprog, timed the same way, and their per-level optima compared with this solver's.
+
+Figures are medians and 99th percentiles in microseconds of wall-clock time: the machine is
+shared, so compare ratios measured in the same run rather than absolute numbers across runs.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from vendemmia.control import ControllerConfig, SharedController
+from vendemmia.errors import InputError
+from vendemmia.geometry import matrix_to_quat, rotation_exp
+from vendemmia.hqp import Level
+from vendemmia.robot import farming_robot_description, farming_robot_model
+from vendemmia.tasks.rows import VelocityBox
+from vendemmia.types import ArmMode, EndEffectorTarget
+
+#: How many ticks of the run are replayed through the qpsolvers cascades (they are slow).
+REPLAY_TICKS = 400
+
+
+def _level_optimum(level: Level, x: np.ndarray) -> float:
+    """½‖w‖² of a level at x: equality residuals and inequality violations."""
+    equality, inequality = level.slack(x)
+    return 0.5 * (equality**2 + inequality**2)
+
+
+def _scenario_inputs(controller: SharedController, ticks: int, seed: int):
+    """Inputs of every tick of the benchmark's closed loop (deterministic for a seed)."""
+    rng = np.random.default_rng(seed)
+    dt = controller.config.dt
+    starts = {name: controller.hold_pose(name) for name in controller.arm_names}
+    limit_phase = rng.uniform(0, 2 * np.pi)
+    inputs = []
+    for k in range(ticks):
+        t = k * dt
+        targets = {}
+        for i, name in enumerate(controller.arm_names):
+            start = starts[name]
+            assert start is not None
+            omega = 1.2 + 0.3 * i
+            radius = 0.12
+            # Every few seconds the target is pushed far up and out: joints meet limits.
+            reach = 0.35 * max(0.0, np.sin(0.4 * t + limit_phase + i)) ** 8
+            offset = np.array(
+                [reach, radius * np.sin(omega * t), radius * (1 - np.cos(omega * t)) + reach]
+            )
+            velocity = np.array([0.0, radius * omega * np.cos(omega * t),
+                                 radius * omega * np.sin(omega * t)])
+            rotation = rotation_exp(np.array([0.0, 0.3 * np.sin(0.5 * t), 0.0]))
+            targets[name] = EndEffectorTarget(
+                start.position + offset,
+                matrix_to_quat(rotation @ start.rotation),
+                linear_velocity=velocity,
+            )
+        wrenches = np.zeros((len(controller.arm_names), 6))
+        phase = t % 6.0
+        modes = dict.fromkeys(controller.arm_names, ArmMode.AUTONOMOUS)
+        if 1.0 < phase < 2.0:
+            wrenches[-1, :3] = -np.array([15.0, -5.0, 8.0])  # a push on the right tool
+        if 3.0 < phase < 4.5:
+            modes[controller.arm_names[-1]] = ArmMode.HAND_GUIDING
+            wrenches[-1, :3] = -np.array([0.0, 12.0, 6.0]) + rng.normal(0, 0.5, 3)
+        gaze = np.array([1.0, 0.3 * np.sin(0.7 * t), 1.3])
+        inputs.append({"targets": targets, "wrenches": wrenches, "modes": modes,
+                       "gaze_target": gaze})
+    return inputs
+
+
+def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
+    """Run the closed loop for ``ticks`` ticks and return the figures (see module docstring)."""
+    if ticks < 100:
+        raise InputError("ticks", f"need at least 100 ticks, got {ticks}")
+    model = farming_robot_model()
+    description = farming_robot_description()
+    controller = SharedController(model, description, ControllerConfig())
+    q = controller.kinematics.nominal_posture.copy()
+    controller.reset(q)
+    inputs = _scenario_inputs(controller, ticks, seed)
+    dt = controller.config.dt
+    lim = controller.kinematics.limits
+
+    tick_times = np.empty(ticks)
+    solve_times = np.empty(ticks)
+    problems: list[tuple[tuple[Level, ...], VelocityBox, np.ndarray]] = []
+    replay_every = max(1, ticks // REPLAY_TICKS)
+    near_limit_ticks = 0
+    degraded = 0
+    worst_position = 0.0
+    worst_velocity = 0.0
+    for k in range(ticks):
+        start = time.perf_counter()
+        out = controller.tick(q, **inputs[k])
+        tick_times[k] = time.perf_counter() - start
+        assert out.hqp is not None
+        solve_times[k] = sum(r.solve_time_s for r in out.hqp.levels)
+        degraded += not out.ok
+        if k % replay_every == 0 and controller.last_problem is not None:
+            levels, box = controller.last_problem
+            problems.append((levels, box, out.hqp.x.copy()))
+        q = q + dt * out.qdot
+        bounded = np.isfinite(lim.position_lower)
+        margin = np.minimum(q - lim.position_lower, lim.position_upper - q)[bounded]
+        span = (lim.position_upper - lim.position_lower)[bounded]
+        near_limit_ticks += bool((margin < 0.02 * span).any())
+        worst_position = max(worst_position, float(-margin.min()))
+        worst_velocity = max(
+            worst_velocity, float((np.abs(out.qdot) - lim.velocity_upper).max())
+        )
+
+    figures: dict[str, Any] = {
+        "n_dof": controller.n,
+        "ticks": ticks,
+        "levels": len(problems[0][0]) if problems else 0,
+        "tick_median_us": float(np.median(tick_times) * 1e6),
+        "tick_p99_us": float(np.percentile(tick_times, 99) * 1e6),
+        "hqp_median_us": float(np.median(solve_times) * 1e6),
+        "ticks_near_a_limit": near_limit_ticks,
+        "degraded_ticks": degraded,
+        "max_position_limit_violation": max(worst_position, 0.0),
+        "max_velocity_limit_violation": max(worst_velocity, 0.0),
+        "replayed_ticks": len(problems),
+    }
+    figures.update(_replay_against_qpsolvers(controller, problems))
+    if figures.get("osqp_cascade_median_us"):
+        figures["speedup_vs_osqp"] = figures["osqp_cascade_median_us"] / figures["tick_median_us"]
+    if figures.get("quadprog_cascade_median_us"):
+        figures["speedup_vs_quadprog"] = (
+            figures["quadprog_cascade_median_us"] / figures["tick_median_us"]
+        )
+    return figures
+
+
+def _replay_against_qpsolvers(
+    controller: SharedController,
+    problems: list[tuple[tuple[Level, ...], VelocityBox, np.ndarray]],
+) -> dict[str, Any]:
+    """Solve the recorded hierarchies with this solver and the qpsolvers cascades."""
+    from vendemmia.hqp.qpsolvers_cascade import solve_cascade
+
+    figures: dict[str, Any] = {}
+    own_times = []
+    for levels, box, _ in problems:
+        start = time.perf_counter()
+        controller.solver.solve(levels, box.lower, box.upper)
+        own_times.append(time.perf_counter() - start)
+    figures["daqp_replay_median_us"] = float(np.median(own_times) * 1e6)
+    worst_overall = 0.0
+    for solver in ("osqp", "quadprog"):
+        times = []
+        worst = 0.0
+        for levels, box, x_own in problems:
+            start = time.perf_counter()
+            x_ref = solve_cascade(levels, box.lower, box.upper, solver=solver).x
+            times.append(time.perf_counter() - start)
+            for level in levels:
+                own = _level_optimum(level, x_own)
+                ref = _level_optimum(level, x_ref)
+                # Positive when the reference found a better optimum than this solver.
+                worst = max(worst, (own - ref) / max(1.0, abs(ref)))
+        figures[f"{solver}_cascade_median_us"] = float(np.median(times) * 1e6)
+        figures[f"{solver}_cascade_p99_us"] = float(np.percentile(times, 99) * 1e6)
+        figures[f"{solver}_max_level_disagreement"] = float(worst)
+        if solver == "quadprog":
+            worst_overall = worst
+    figures["max_level_disagreement"] = worst_overall
+    return figures
+
+
+def format_control_benchmark(figures: dict[str, Any]) -> str:
+    """Human-readable summary of :func:`run_control_benchmark`'s figures."""
+    lines = [
+        f"control tick, farming robot n = {figures['n_dof']}, {figures['levels']} levels, "
+        f"{figures['ticks']} closed-loop ticks",
+        f"  full tick (kinematics + tasks + HQP): median {figures['tick_median_us']:.1f} us, "
+        f"p99 {figures['tick_p99_us']:.1f} us",
+        f"  of which HQP (DAQP cascade):          median {figures['hqp_median_us']:.1f} us",
+        f"  ticks with a joint within 2% of a limit: {figures['ticks_near_a_limit']}; "
+        f"degraded ticks: {figures['degraded_ticks']}",
+        f"  worst limit violation: position {figures['max_position_limit_violation']:.2e}, "
+        f"velocity {figures['max_velocity_limit_violation']:.2e}",
+        f"same hierarchies, {figures['replayed_ticks']} ticks replayed:",
+        f"  this solver (DAQP cascade)   median {figures['daqp_replay_median_us']:.1f} us",
+    ]
+    for solver in ("osqp", "quadprog"):
+        key = f"{solver}_cascade_median_us"
+        if key in figures:
+            lines.append(
+                f"  qpsolvers + {solver:<9}      median {figures[key]:.1f} us, "
+                f"p99 {figures[f'{solver}_cascade_p99_us']:.1f} us, "
+                f"worst level disagreement {figures[f'{solver}_max_level_disagreement']:.1e}"
+            )
+    if "speedup_vs_osqp" in figures:
+        lines.append(
+            f"  full tick is {figures['speedup_vs_osqp']:.1f}x faster than the OSQP cascade, "
+            f"{figures['speedup_vs_quadprog']:.1f}x faster than the quadprog cascade"
+        )
+    return "\n".join(lines)

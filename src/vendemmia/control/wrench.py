@@ -1,0 +1,184 @@
+"""Wrist force/torque processing: from a raw sensor reading to the paper's h (Eq. 14).
+
+Reading convention (that of a 6-axis sensor between the arm and the tool): the wrench the
+arm exerts on the tool, in the sensor frame, torque about the sensor origin. At rest with
+nothing touching the tool it reads the tool's weight held up, +m·g upwards, plus a bias.
+
+An external wrench f_ext applied to the tool (the operator's hand, a held bunch) reads as
+−f_ext, so the wrench the robot exerts on the environment, the paper's h = −f_ext, is
+
+    h_f = R f_s − m g↑ − b_f,         h_μ(about S) = R τ_s − (c − S) × m g↑ − b_τ
+
+with R the sensor's rotation (sensor → world), g↑ = (0, 0, 9.81) m/s², c the tool's centre of
+mass in the world and b a bias calibrated at rest. Then the moment is moved to the TCP,
+μ_TCP = μ_S + (S − TCP) × f, and the result low-pass filtered (first order).
+
+After a grasp, :meth:`WrenchProcessor.tare_payload` stores the held bunch's wrench (measured
+at rest, before anyone touches the tool) and subtracts it from then on, as a weight that stays
+vertical in the world: a 0.3 kg bunch weighs 2.9 N, right at the release threshold of 3 N,
+so without this the release detector would see a permanent "operator".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vendemmia.errors import InputError
+from vendemmia.validation import FloatArray, as_positive, as_vector
+
+GRAVITY = 9.81  # m/s²
+
+
+@dataclass(frozen=True)
+class ToolInertia:
+    """Mass and centre of mass of what hangs beyond the sensor.
+
+    Attributes:
+        mass: kg.
+        center_of_mass: (3,) m, in the sensor frame.
+    """
+
+    mass: float
+    center_of_mass: FloatArray
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.mass) or self.mass < 0:
+            raise InputError("mass", f"must be finite and ≥ 0, got {self.mass!r}")
+        object.__setattr__(
+            self, "center_of_mass", as_vector("center_of_mass", self.center_of_mass, 3)
+        )
+
+
+def tool_inertia_from_model(model: mujoco.MjModel, sensor_site: str) -> ToolInertia:
+    """Mass and centre of mass (in the site frame) of the body subtree carrying ``sensor_site``.
+
+    Computed at the model's reference configuration (the tool's own joints, e.g. fingers, at
+    their qpos0): what hangs beyond a wrist sensor placed on a joint-less tool body.
+    """
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, sensor_site)
+    if site < 0:
+        raise InputError("sensor_site", f"no site named {sensor_site!r} in the model")
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    body = int(model.site_bodyid[site])
+    rotation = data.site_xmat[site].reshape(3, 3)
+    com_world = data.subtree_com[body]
+    com_site = rotation.T @ (com_world - data.site_xpos[site])
+    return ToolInertia(float(model.body_subtreemass[body]), com_site)
+
+
+class WrenchProcessor:
+    """Turns one wrist's raw readings into h at the TCP in the world frame, filtered.
+
+    Args:
+        tool: the tool's mass and centre of mass (beyond the sensor).
+        dt: sample period (s).
+        cutoff_hz: corner frequency of the first-order low-pass filter (Hz); ``None``
+            disables filtering.
+    """
+
+    def __init__(self, tool: ToolInertia, dt: float, cutoff_hz: float | None = 30.0) -> None:
+        self.tool = tool
+        self.dt = as_positive("dt", dt)
+        if cutoff_hz is None:
+            self._alpha = 1.0
+        else:
+            tau = 1.0 / (2.0 * math.pi * as_positive("cutoff_hz", cutoff_hz))
+            self._alpha = self.dt / (tau + self.dt)
+        self._bias = np.zeros(6)
+        self._payload_force = np.zeros(3)
+        self._payload_moment_arm = np.zeros(3)
+        self._filtered: FloatArray | None = None
+
+    def reset(self) -> None:
+        """Forget the filter state (the bias and the payload are kept)."""
+        self._filtered = None
+
+    def _unfiltered(
+        self, force: FloatArray, torque: FloatArray, rotation: FloatArray
+    ) -> FloatArray:
+        """h about the sensor origin, world frame, tool weight and bias removed."""
+        weight_up = np.array([0.0, 0.0, self.tool.mass * GRAVITY])
+        com_offset = rotation @ self.tool.center_of_mass
+        out = np.empty(6)
+        out[:3] = rotation @ force - weight_up
+        out[3:] = rotation @ torque - np.cross(com_offset, weight_up)
+        out -= self._bias
+        return out
+
+    def calibrate_bias(self, force: ArrayLike, torque: ArrayLike, rotation: ArrayLike) -> None:
+        """Take the current reading, at rest and untouched, as the sensor's bias."""
+        f = as_vector("force", force, 3)
+        t = as_vector("torque", torque, 3)
+        r = _rotation("rotation", rotation)
+        self._bias = np.zeros(6)
+        self._bias = self._unfiltered(f, t, r)
+
+    def tare_payload(self, force: ArrayLike, torque: ArrayLike, rotation: ArrayLike) -> None:
+        """Store a held payload's weight from a reading at rest (call after the grasp)."""
+        f = as_vector("force", force, 3)
+        t = as_vector("torque", torque, 3)
+        r = _rotation("rotation", rotation)
+        self._payload_force = np.zeros(3)
+        self._payload_moment_arm = np.zeros(3)
+        wrench = self._unfiltered(f, t, r)
+        # The robot holds the payload up: h (robot on environment) is that upward force.
+        self._payload_force = wrench[:3].copy()
+        norm2 = float(self._payload_force @ self._payload_force)
+        if norm2 > 1e-12:
+            # Moment arm r with r × F = μ (its component along F is unobservable), kept in
+            # the sensor frame: it turns with the tool while the weight stays vertical.
+            arm_world = np.cross(self._payload_force, wrench[3:]) / norm2
+            self._payload_moment_arm = r.T @ arm_world
+        self._filtered = None
+
+    def clear_payload(self) -> None:
+        """Forget the payload (after the bunch is released)."""
+        self._payload_force = np.zeros(3)
+        self._payload_moment_arm = np.zeros(3)
+        self._filtered = None
+
+    @property
+    def payload_mass(self) -> float:
+        """Mass (kg) of the tared payload, from its weight."""
+        return float(np.linalg.norm(self._payload_force)) / GRAVITY
+
+    def process(
+        self,
+        force: FloatArray,
+        torque: FloatArray,
+        rotation: FloatArray,
+        sensor_position: FloatArray,
+        tcp_position: FloatArray,
+    ) -> FloatArray:
+        """h = [f; μ] (N, N·m) the robot exerts on the environment, world frame, about the TCP.
+
+        Args:
+            force, torque: the raw reading (sensor frame).
+            rotation: sensor → world rotation matrix at this sample.
+            sensor_position, tcp_position: world positions (m) of the sensor and the TCP.
+        """
+        wrench = self._unfiltered(force, torque, rotation)
+        wrench[:3] -= self._payload_force
+        wrench[3:] -= np.cross(rotation @ self._payload_moment_arm, self._payload_force)
+        wrench[3:] += np.cross(sensor_position - tcp_position, wrench[:3])
+        if self._filtered is None:
+            self._filtered = wrench
+        else:
+            self._filtered = self._filtered + self._alpha * (wrench - self._filtered)
+        return self._filtered.copy()
+
+
+def _rotation(field: str, value: ArrayLike) -> FloatArray:
+    matrix = np.asarray(value, dtype=float)
+    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
+        raise InputError(field, "expected a finite 3×3 rotation matrix")
+    if np.abs(matrix @ matrix.T - np.eye(3)).max() > 1e-6:
+        raise InputError(field, "not a rotation matrix (RᵀR ≠ I)")
+    return matrix

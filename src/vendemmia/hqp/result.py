@@ -1,0 +1,73 @@
+"""What a hierarchical solve returns: the solution and one report per level (paper Eq. 4).
+
+For level ``i`` the report gives the slack that level had to accept at its own stage of the
+cascade, ``‖w_i‖ = sqrt(‖A_i x_i − b_i‖² + ‖clip(C_i x_i, l_i, u_i) − C_i x_i‖²)``, evaluated
+at the cascade iterate ``x_i`` just after level ``i`` was solved. Lower levels keep that slack
+(up to the solver's hold tolerance), so the final ``x`` shows the same values.
+
+The types are ``NamedTuple`` s: immutable and cheap to build at every control tick.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import NamedTuple
+
+from vendemmia.validation import FloatArray
+
+__all__ = ["HqpResult", "LevelReport", "LevelStatus"]
+
+
+class LevelStatus(Enum):
+    """Outcome of one level of the cascade."""
+
+    OPTIMAL = "optimal"
+    """The level is satisfied: its slack is below the solver's (relative) slack tolerance."""
+    RELAXED = "relaxed"
+    """The level conflicts with higher levels or the box; its slack absorbed the conflict."""
+    SOLVER_FAILED = "solver_failed"
+    """The QP solver failed; the level was skipped and the previous solution kept."""
+
+
+class LevelReport(NamedTuple):
+    """Per-level diagnostics.
+
+    Attributes:
+        name: the level's name.
+        status: see :class:`LevelStatus`.
+        slack_norm: ``‖w_i‖`` over equality residuals and inequality slacks together.
+        equality_residual_norm: ``‖A_i x_i − b_i‖`` (0 without equality rows).
+        inequality_violation_norm: distance of ``C_i x_i`` to ``[l_i, u_i]`` (0 without
+            inequality rows).
+        iterations: active-set iterations the QP solver used.
+        solve_time_s: wall-clock time of this level's QP update and solve, in seconds.
+    """
+
+    name: str
+    status: LevelStatus
+    slack_norm: float
+    equality_residual_norm: float
+    inequality_violation_norm: float
+    iterations: int
+    solve_time_s: float
+
+
+class HqpResult(NamedTuple):
+    """Solution of the cascade: ``x`` (always finite, inside the box) and the level reports,
+    in priority order."""
+
+    x: FloatArray
+    levels: tuple[LevelReport, ...]
+
+    @property
+    def ok(self) -> bool:
+        """True when no level's QP failed (relaxed levels are a normal outcome)."""
+        failed = LevelStatus.SOLVER_FAILED
+        return all(report.status is not failed for report in self.levels)
+
+    def report(self, name: str) -> LevelReport:
+        """Return the report of the level called ``name`` (the first one, if repeated)."""
+        for level in self.levels:
+            if level.name == name:
+                return level
+        raise KeyError(name)

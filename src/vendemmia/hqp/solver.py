@@ -1,0 +1,618 @@
+"""Strict-priority hierarchical QP (HQP) solver: the cascade of paper Eq. 4 on DAQP.
+
+Given levels ``1 … h`` (see :class:`vendemmia.hqp.Level`) and a hard box ``lo ≤ x ≤ hi`` that
+ranks above every level, the ``i``-th QP of the cascade is::
+
+    min_{x, w}  ½‖A_i x − b_i‖² + ½‖w‖² + ½ε‖x‖² + ½‖Â_e x − ĉ_e‖²
+    s.t.        lo ≤ x ≤ hi                                   (simple bounds)
+                l_i ≤ C_i x + w ≤ u_i                         (own inequality rows)
+                ĉ_e − δ ≤ Â_e x ≤ ĉ_e + δ                     (held equality rows, k < i)
+                (l_k − w*_k)/‖c_k‖ − δ ≤ ĉ_k x ≤ (u_k − w*_k)/‖c_k‖ + δ
+                                                              (held inequality rows, k < i)
+
+where ``x*_k`` is the solution found at level ``k``, ``w*_k = clip(C_k x*_k, l_k, u_k) −
+C_k x*_k`` its optimal inequality slack, the hats mark rows divided by their Euclidean norm
+(so that the hold tolerance ``δ`` means the same for every row whatever its scale) and
+``ĉ_e = Â_e x*_k`` are the held values of the equality rows of the levels above.
+
+* The equality slack is the residual ``A_i x − b_i`` itself, so it needs no variable;
+  inequality rows get one explicit slack each: the variables are ``z = [x; w]``, of which
+  only ``x`` is bounded. Equality and inequality slacks are weighed equally.
+* The Tikhonov term ``ε`` makes the Hessian positive definite, as DAQP expects, and picks
+  the minimum-norm solution among the optima (a level with large rows gets at least
+  3e-11 times its mean curvature, lest ε drown in the rounding of ``AᵀA``).
+* Since the optimal slack of a level is unique, holding it keeps that level's optimum: the
+  result is lexicographically optimal, no lower level degrading a higher one (beyond ``δ``).
+  A band of width ``2δ`` rather than an equality keeps the held rows consistent when a held
+  level was infeasible and its rows are linearly dependent.
+* The last cost term, the *stiffness* ``½‖Â_e x − ĉ_e‖²`` over the held equality rows (and
+  the held inequality rows that cannot move either: violated ones, and ``l ≈ u``), does
+  not move the solution (those rows can only move by ``δ``, which changes the term by at most
+  ``½δ²`` per row) but it gives every held direction unit curvature. Without it DAQP, which
+  works on the problem scaled by ``H^{-1/2}``, sees a band of width ``2δ`` along a direction
+  the level's cost ignores (curvature ``ε``) as ``2δ√ε`` wide, below any sensible tolerance,
+  and then declares feasible levels infeasible whenever held rows are linearly dependent.
+
+The Hessian and the gradient come out of one matrix product with a preallocated augmented
+matrix ``[√ε I, 0; A, −b; Â_e, −ĉ_e]``, whose Gram product is ``[H; fᵀ]``. Each level index
+owns a persistent ``daqp.Model``, updated in place (and so warm-started from its previous
+active set) while the level's dimensions are unchanged and set up again when they change.
+
+A level whose QP fails is solved again in fresh workspaces (see
+:meth:`HierarchicalSolver._recover`); if that fails too, the level is skipped: the previous
+iterate is kept (for the first level, the origin clipped into the box), nothing of the level
+is held, and its report says ``SOLVER_FAILED``. The returned ``x`` is always finite and in
+the box: every level's solution is clipped into it (DAQP honours bounds to its tolerance in
+its own scaling only, which is loose in ``x`` along directions of curvature ``ε``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from time import perf_counter
+
+import daqp
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vendemmia.errors import InputError
+from vendemmia.hqp.level import Level
+from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
+from vendemmia.validation import FloatArray, as_positive
+
+__all__ = ["HierarchicalSolver"]
+
+_OPTIMAL = LevelStatus.OPTIMAL
+_RELAXED = LevelStatus.RELAXED
+_FAILED = LevelStatus.SOLVER_FAILED
+_DAQP_INF = 1e30  # DAQP takes bounds at or beyond ±1e30 as absent
+# 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
+_PLUS_DAQP_INF = np.array(_DAQP_INF)
+_MINUS_DAQP_INF = np.array(-_DAQP_INF)
+_TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
+# A held inequality band narrower than this (normalised) gets stiffness like an equality row:
+# the stiffness then changes the cost by at most ½(1e-6)² per row.
+_THIN_BAND = 1e-6
+# A held inequality row whose optimal slack exceeds this (relative) is violated, hence pinned.
+_PINNED = 1e-6
+# Widening factors of the holds tried when DAQP fails on a degenerate level, and the number of
+# solves in a row that must succeed at a widening before a tenfold thinner one is tried again.
+_WIDENINGS = (10.0, 100.0, 1000.0)
+_CALM_SOLVES = 50
+# DAQP's proximal regularisation for the fallback (see HierarchicalSolver.__init__); DAQP
+# raises it to 3e-6 times the largest curvature anyway.
+_EPS_PROX = 1e-6
+_STRONG_EPS_PROX = 1e-3  # the last resort
+_MIN_RELATIVE_EPS = 3e-11  # Tikhonov weight relative to a level's mean curvature, at least
+
+
+class _Workspace:
+    """The DAQP model and the preallocated buffers of one level index."""
+
+    __slots__ = (
+        "aug",
+        "calm",
+        "cols",
+        "diagonal",
+        "eps",
+        "grad",
+        "gram",
+        "hess",
+        "key",
+        "model",
+        "proximal",
+        "rows",
+        "sense",
+        "widen",
+    )
+
+    def __init__(self) -> None:
+        self.key: tuple[int, int, int, int] | None = None
+        self.model: daqp.Model | None = None
+        self.widen = 1.0  # the holds of this level are widened to widen × δ
+        self.proximal = False  # the model is in DAQP's proximal mode
+        self.calm = 0  # solves in a row that succeeded with that widening or mode
+
+    def allocate(
+        self, n: int, n_eq: int, n_ineq: int, n_held: int, n_stiff: int, regularization: float
+    ) -> None:
+        """Allocate the buffers for a level of these dimensions and fill their constant parts;
+        the DAQP model is set up afresh on the next solve."""
+        n_z = n + n_ineq
+        self.key = (n_eq, n_ineq, n_held, n_stiff)
+        self.model = None
+        self.widen = 1.0
+        self.proximal = False
+        self.calm = 0
+        # [√ε I, 0; A, -b; Â_stiff, -ĉ_stiff]: its Gram product is [H; f] in one matmul.
+        self.aug = np.zeros((n + n_eq + n_stiff, n + 1))
+        self.aug[:n, :n] = math.sqrt(regularization) * np.eye(n)
+        self.eps = regularization  # the Tikhonov weight in aug
+        # A view on the diagonal of the √ε I block (aug has n + 1 columns).
+        self.diagonal = self.aug.reshape(-1)[: n * (n + 2) : n + 2]
+        self.cols = self.aug[:, :n]
+        self.gram = np.empty((n + 1, n))
+        if n_ineq:
+            self.hess = np.zeros((n_z, n_z))
+            self.hess[n:, n:] = np.eye(n_ineq)
+            self.grad = np.zeros(n_z)
+            # Constraint rows: the held rows (no slack), then the level's own rows [C, I].
+            self.rows = np.zeros((n_held + n_ineq, n_z))
+            self.rows[n_held:, n:] = np.eye(n_ineq)
+        self.sense = np.zeros(n + n_held + n_ineq, dtype=np.intc)
+
+
+class HierarchicalSolver:
+    """Cascade of strict-priority QPs (paper Eq. 4) solved with persistent DAQP workspaces.
+
+    Args:
+        n: size of the decision variable ``x`` (e.g. the number of joint velocities).
+        regularization: Tikhonov weight ``ε`` on ``½‖x‖²`` in every level's cost, > 0; a
+            level with large rows gets at least 3e-11 times its mean curvature ``‖A‖²_F/n``
+            (below that, ε would drown in the rounding of ``AᵀA``).
+        hold_tolerance: ``δ``, how far a held (normalised) row of a higher level may move.
+        primal_tolerance: DAQP's ``primal_tol``, which it applies to its internally scaled
+            constraints (rows of ``A H^{-1/2}``, normalised). Thanks to the stiffness term a
+            held row is not stretched by that scaling, so a tolerance far below ``δ`` (the
+            default 1e-12 against ``δ = 1e-9``) keeps the holds to their bands. A bound along
+            a direction of curvature ``ε`` is stretched by ``1/√ε`` and, with rounding, may
+            be off by up to ~1e-5 in ``x``: every level's solution is clipped into the box.
+        slack_tolerance: a level whose slack norm exceeds this, relative to the size of its
+            rows' values (``‖w‖ > tol·(1 + ‖[A x; C x]‖)``), is reported ``RELAXED``; below,
+            the slack is solver noise (DAQP resolves a residual to ~1e-8 of the targets).
+        iteration_limit: DAQP's ``iter_limit`` for each level (a level that cycles costs
+            that many iterations before its fallbacks are tried).
+
+    The solver is generic: it knows nothing about robots. It is not thread-safe, since its
+    workspaces are reused (and warm-started) from one call to the next.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        regularization: float = 1e-9,
+        hold_tolerance: float = 1e-9,
+        primal_tolerance: float = 1e-12,
+        slack_tolerance: float = 1e-6,
+        iteration_limit: int = 1000,
+    ) -> None:
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise InputError("n", f"must be a positive integer, got {n!r}")
+        if isinstance(iteration_limit, bool) or not isinstance(iteration_limit, int):
+            raise InputError("iteration_limit", f"must be an integer, got {iteration_limit!r}")
+        if iteration_limit < 1:
+            raise InputError("iteration_limit", f"must be >= 1, got {iteration_limit}")
+        self.n = int(n)
+        self.regularization = as_positive("regularization", regularization)
+        self.hold_tolerance = as_positive("hold_tolerance", hold_tolerance)
+        self.primal_tolerance = as_positive("primal_tolerance", primal_tolerance)
+        self.slack_tolerance = as_positive("slack_tolerance", slack_tolerance)
+        self._delta = np.array(self.hold_tolerance)
+        self._settings = {"primal_tol": self.primal_tolerance, "iter_limit": iteration_limit}
+        # DAQP's proximal mode solves a sequence of problems regularised by eps_prox, each
+        # centred on the previous solution, converging to the minimiser of the given one:
+        # better conditioned subproblems, so sturdier on degenerate levels, but less
+        # accurate (a residual ~1e-6 where the plain mode leaves ~1e-9): a fallback only.
+        self._proximal_settings = {**self._settings, "eps_prox": _EPS_PROX}
+        self._strong_proximal_settings = {**self._settings, "eps_prox": _STRONG_EPS_PROX}
+        self._workspaces: list[_Workspace] = []
+        self._grow(4 * self.n)
+
+    def _grow(self, rows: int) -> None:
+        """Size the store of held rows for ``rows`` rows. The bound vectors start with the
+        box, then hold one entry per held row, so the bounds of every level are a prefix of
+        them and its held rows a prefix of ``_held``: views, not copies."""
+        self._capacity = rows
+        self._held = np.empty((rows, self.n))  # held rows, normalised
+        self._stiff = np.empty((rows, self.n))  # the stiff ones among them
+        self._neg_centre = np.empty(rows)  # -â x* of each stiff row
+        self._bl = np.empty(self.n + rows)
+        self._bu = np.empty(self.n + rows)
+        self._ones = np.ones(self.n)
+
+    def reset(self) -> None:
+        """Drop every DAQP workspace: the next solve starts from scratch (no warm start)."""
+        self._workspaces.clear()
+
+    def solve(self, levels: Sequence[Level], lower: ArrayLike, upper: ArrayLike) -> HqpResult:
+        """Solve the hierarchy ``levels`` (highest priority first) under ``lower ≤ x ≤ upper``.
+
+        Args:
+            levels: the priority levels, each with ``n`` columns.
+            lower: box lower bounds, shape ``(n,)``; ``-inf`` allowed.
+            upper: box upper bounds, shape ``(n,)``; ``+inf`` allowed; ``lower ≤ upper``.
+
+        Returns:
+            The finite solution ``x``, inside the box, and one :class:`LevelReport` per level.
+
+        Raises:
+            InputError: on malformed input, naming the field.
+        """
+        n = self.n
+        lo = self._box("lower", lower)
+        hi = self._box("upper", upper)
+        total_rows = 0
+        for index, level in enumerate(levels):
+            if not isinstance(level, Level):
+                kind = type(level).__name__
+                raise InputError(f"levels[{index}]", f"expected a Level, got {kind}")
+            if level._n != n:
+                raise InputError(
+                    f"level {level.name!r}", f"has {level._n} columns but the solver has n={n}"
+                )
+            total_rows += level._m_eq + level._m_ineq
+        if total_rows > self._capacity:
+            self._grow(total_rows)
+        held, bl, bu = self._held, self._bl, self._bu
+        neg_centre = self._neg_centre
+        # While no inequality row is held, the held rows are the stiff rows: share the store.
+        shared = not any(level._m_ineq for level in levels[:-1])
+        stiff = held if shared else self._stiff
+        # Copy the box in front of the bound vectors, infinities as DAQP's ±1e30. A single
+        # comparison then rejects NaN (it compares False), crossed bounds, lower = +inf and
+        # upper = -inf (a clamped ±1e30 cannot reach an infinity on the wrong side).
+        box_lo = np.maximum(lo, _MINUS_DAQP_INF, out=bl[:n])
+        box_hi = np.minimum(hi, _PLUS_DAQP_INF, out=bu[:n])
+        if np.count_nonzero(box_lo <= box_hi) != n:
+            self._reject_box(lo, hi)
+        workspaces = self._workspaces
+        while len(workspaces) < len(levels):
+            workspaces.append(_Workspace())
+
+        delta = self._delta  # a 0-d array: no conversion in the ufuncs below
+        slack_tol = self.slack_tolerance
+        last = len(levels) - 1
+        k = 0  # rows held so far
+        k_s = 0  # of which stiff rows (held rows that cannot move: see the module docstring)
+        x = None  # the current iterate; None stands for the origin clipped into the box
+        reports = []
+        # Bound ranges of the held rows of relaxed levels: only those are ever widened (see
+        # _recover), so a satisfied level above stays held to δ.
+        widenable: list[slice] = []
+
+        for index, level in enumerate(levels):
+            Ae = level.eq_matrix
+            C = level.ineq_matrix
+            m_e = level._m_eq
+            m_i = level._m_ineq
+            ws = workspaces[index]
+            if ws.key != (m_e, m_i, k, k_s):
+                ws.allocate(n, m_e, m_i, k, k_s, self.regularization)
+
+            # Cost: [H; f] = augᵀ aug[:, :n] with aug = [√ε I, 0; A, -b; Â_stiff, -ĉ_stiff].
+            # The last block is the stiffness term over the held rows that cannot move.
+            aug = ws.aug
+            if m_e:
+                be = level.eq_target
+                aug[n : n + m_e, :n] = Ae
+                np.negative(be, out=aug[n : n + m_e, n])
+                # ε, but at least _MIN_RELATIVE_EPS times the mean curvature ‖A‖²_F / n: with
+                # large rows (a Jacobian times a gain of 1e4, say) an absolute ε would sink
+                # below the rounding of AᵀA and leave H numerically singular.
+                eps = max(self.regularization, _MIN_RELATIVE_EPS * float(np.vdot(Ae, Ae)) / n)
+                if eps != ws.eps:
+                    ws.diagonal[:] = math.sqrt(eps)
+                    ws.eps = eps
+            if k_s:
+                aug[n + m_e :, :n] = stiff[:k_s]
+                aug[n + m_e :, n] = neg_centre[:k_s]
+            gram = ws.gram
+            np.matmul(aug.T, ws.cols, out=gram)
+            # Constraints: the box (simple bounds), the held rows, the own rows [C, I].
+            if m_i:
+                H = ws.hess
+                f = ws.grad
+                H[:n, :n] = gram[:n]
+                f[:n] = gram[n]
+                A = ws.rows
+                A[:k, :n] = held[:k]
+                A[k:, :n] = C
+                end = n + k + m_i
+                bl[n + k : end] = level.ineq_lower
+                bu[n + k : end] = level.ineq_upper
+            else:
+                H = gram[:n]
+                f = gram[n]
+                A = held[:k]
+                end = n + k
+
+            if ws.widen > 1.0 and widenable:
+                # This level needed wider holds lately (see _recover): keep them a while.
+                extra = (ws.widen - 1.0) * self.hold_tolerance
+                for rows in widenable:
+                    bl[rows] -= extra
+                    bu[rows] += extra
+            start = perf_counter()
+            model = ws.model
+            if model is None:
+                model = daqp.Model()
+                model.settings = self._settings
+                flag = model.setup(H, f, A, bu[:end], bl[:end], ws.sense)[0]
+                ws.model = model
+            elif end > n:
+                flag = model.update(H=H, f=f, A=A, bupper=bu[:end], blower=bl[:end])
+            else:  # no constraint rows: DAQP fails to update an empty matrix
+                flag = model.update(H=H, f=f, bupper=bu[:end], blower=bl[:end])
+            iterations = 0
+            if flag >= 0:
+                z, _, flag, info = model.solve()
+                iterations = info["iterations"]
+
+            # The slack of the level at the new iterate. A NaN or an Inf anywhere in x
+            # reaches every product with a row, so a finite slack certifies a finite x.
+            failed = flag <= 0
+            if not failed:
+                x_new = z[:n] if m_i else z
+                # DAQP honours bounds to its tolerance in its own scaling, loose in x along
+                # directions of curvature ε: clip, so that the holds below are centred on a
+                # point of the box.
+                np.maximum(x_new, box_lo, out=x_new)
+                np.minimum(x_new, box_hi, out=x_new)
+                ax, eq2, w, in2 = _slack(level, x_new)
+                failed = not math.isfinite(eq2 + in2)
+                if (ws.widen > 1.0 or ws.proximal) and not failed:
+                    ws.calm += 1
+                    if ws.calm >= _CALM_SOLVES:  # try thinner holds, the plain mode again
+                        ws.widen = max(1.0, ws.widen / 10.0)
+                        if ws.proximal:
+                            ws.proximal = False
+                            ws.model = None
+                        ws.calm = 0
+            if failed:
+                retry = self._recover(
+                    ws, level, H, f, A, bu[:end], bl[:end], k, widenable, x, (box_lo, box_hi)
+                )
+                if retry is not None:
+                    failed = False
+                    x_new, ax, eq2, w, in2, iterations = retry
+            elapsed = perf_counter() - start
+            if failed:
+                if x is None:
+                    x = np.minimum(np.maximum(0.0, box_lo), box_hi)
+                _, eq2, _, in2 = _slack(level, x)
+            slack = math.sqrt(eq2 + in2)
+            # Relaxed when the slack exceeds the tolerance relative to the rows' values
+            # (computed only when the absolute test does not settle it).
+            relaxed = slack > slack_tol and slack > slack_tol * (
+                1.0 + _size(level, x if failed else x_new)
+            )
+            if not failed:
+                x = x_new
+                if index != last:  # hold the level for the levels below it
+                    first = n + k
+                    ones = self._ones
+                    if m_e:
+                        inv = np.square(Ae) @ ones
+                        np.maximum(inv, _TINY_SQUARED, out=inv)
+                        inv **= -0.5  # 1/‖a‖ (a zero row stays zero)
+                        rows = np.multiply(Ae, inv[:, None], out=stiff[k_s : k_s + m_e])
+                        if not shared:
+                            held[k : k + m_e] = rows
+                        ax *= inv
+                        np.negative(ax, out=neg_centre[k_s : k_s + m_e])
+                        np.subtract(ax, delta, out=bl[n + k : n + k + m_e])
+                        np.add(ax, delta, out=bu[n + k : n + k + m_e])
+                        k += m_e
+                        k_s += m_e
+                    if m_i:
+                        inv = np.square(C) @ ones
+                        np.maximum(inv, _TINY_SQUARED, out=inv)
+                        inv **= -0.5
+                        rows = np.multiply(C, inv[:, None], out=held[k : k + m_i])
+                        # Shift the band by the optimal slack w*, in normalised units.
+                        cl = level.ineq_lower
+                        cu = level.ineq_upper
+                        band = cl - w
+                        band *= inv
+                        np.subtract(band, delta, out=bl[n + k : n + k + m_i])
+                        band = cu - w
+                        band *= inv
+                        np.add(band, delta, out=bu[n + k : n + k + m_i])
+                        # Stiffness, as for equality rows, for the rows that cannot move:
+                        # a (nearly) two-sided equality, l ≈ u, and a violated row (moving
+                        # it towards its band would shrink the optimal slack w*). The
+                        # threshold keeps the sub-1e-6 violations that the Tikhonov term
+                        # leaves on satisfiable rows out.
+                        cx = C @ x
+                        stuck = (cu - cl) * inv <= _THIN_BAND
+                        stuck |= np.abs(w) > _PINNED * (1.0 + np.abs(cx))
+                        stuck = np.flatnonzero(stuck)
+                        if stuck.size:
+                            stiff[k_s : k_s + stuck.size] = rows[stuck]
+                            centre = cx[stuck] * inv[stuck]
+                            np.negative(centre, out=neg_centre[k_s : k_s + stuck.size])
+                            k_s += stuck.size
+                        k += m_i
+                    if relaxed:
+                        widenable.append(slice(first, n + k))
+
+            if failed:
+                status = _FAILED
+            elif relaxed:
+                status = _RELAXED
+            else:
+                status = _OPTIMAL
+            reports.append(
+                LevelReport(
+                    level.name,
+                    status,
+                    slack,
+                    math.sqrt(eq2),
+                    math.sqrt(in2),
+                    iterations,
+                    elapsed,
+                )
+            )
+
+        if x is None:  # no levels at all
+            x = np.minimum(np.maximum(0.0, box_lo), box_hi)
+        return HqpResult(x, tuple(reports))
+
+    def _recover(
+        self,
+        ws: _Workspace,
+        level: Level,
+        H: FloatArray,
+        f: FloatArray,
+        A: FloatArray,
+        bupper: FloatArray,
+        blower: FloatArray,
+        n_held: int,
+        widenable: list[slice],
+        x_prev: FloatArray | None,
+        box: tuple[FloatArray, FloatArray],
+    ) -> tuple | None:
+        """Solve a level again after DAQP failed on it; return ``None`` if it fails again.
+
+        DAQP can declare a feasible level infeasible (or cycle) when it is degenerate, that
+        is when more constraints are active than the dimension of the space they span
+        (e.g. held rows that are linearly dependent on the bounds active at the previous
+        iterate: joints at their limits under a relaxed task), and more readily the thinner
+        the held bands; or when the warm start from the previous call misleads it. A level
+        can also be slightly infeasible: DAQP may leave a bound violated by ~1e-6 along a
+        direction of curvature ``ε``, and clipping its solution into the box moves it off
+        the thin bands that were centred on it. The attempts, each in a fresh workspace:
+
+        1. the same problem;
+        2. the held bands stretched to contain the previous iterate, which makes the level
+           feasible (a level above may lose what the clip took);
+        3. that in DAQP's proximal mode, which solves a sequence of better-conditioned
+           problems and copes with most degenerate levels, though less accurately;
+        4. the holds of relaxed levels widened to 10δ, 100δ, then 1000δ (in normalised row
+           units: such a level may lose that much more). The widening stays for the levels
+           below, which start from a point that satisfies only the wider bands;
+        5. the problem without the Tikhonov term, whose semidefinite Hessian DAQP 0.11
+           regularises itself by proximal iterations (the minimiser then ignores the
+           minimum-norm preference, but every hold stands);
+        6. the proximal mode with a strong regularisation, 1e-3.
+
+        A workspace that succeeds is kept for the next solves, with its mode and widening,
+        until ``_CALM_SOLVES`` solves in a row succeed: then the plain mode and a tenfold
+        thinner band are tried again (a degenerate configuration tends to last a while).
+        """
+        n = self.n
+        ws.model = None
+        delta = self.hold_tolerance
+        held = slice(n, n + n_held)
+        base_lo, base_hi = blower, bupper
+        if n_held and x_prev is not None:
+            values = A[:n_held, :n] @ x_prev
+            base_lo, base_hi = blower.copy(), bupper.copy()
+            np.minimum(base_lo[held], values - delta, out=base_lo[held])
+            np.maximum(base_hi[held], values + delta, out=base_hi[held])
+        semidefinite = H.copy()
+        semidefinite[range(n), range(n)] -= ws.eps  # the ε of this level
+        # (settings, Hessian, bounds, hold widening factor)
+        attempts: list[tuple[dict, FloatArray, tuple, float]] = [
+            (self._settings, H, (blower, bupper), ws.widen),
+            (self._settings, H, (base_lo, base_hi), ws.widen),
+            (self._proximal_settings, H, (base_lo, base_hi), ws.widen),
+        ]
+        if widenable:
+            attempts += [
+                (self._settings, H, (base_lo, base_hi), wider)
+                for wider in _WIDENINGS
+                if wider > ws.widen
+            ]
+        attempts.append((self._settings, semidefinite, (base_lo, base_hi), ws.widen))
+        attempts.append((self._strong_proximal_settings, H, (base_lo, base_hi), ws.widen))
+        for settings, hessian, (lo, hi), factor in attempts:
+            if factor > ws.widen:
+                extra = (factor - ws.widen) * delta
+                lo, hi = lo.copy(), hi.copy()
+                for rows in widenable:
+                    lo[rows] -= extra
+                    hi[rows] += extra
+            model = daqp.Model()
+            model.settings = settings
+            if model.setup(hessian, f, A, hi, lo, ws.sense)[0] < 0:
+                continue
+            z, _, flag, info = model.solve()
+            if flag <= 0:
+                continue
+            x = z[:n] if level._m_ineq else z
+            np.maximum(x, box[0], out=x)
+            np.minimum(x, box[1], out=x)
+            ax, eq2, w, in2 = _slack(level, x)
+            if not math.isfinite(eq2 + in2):
+                continue
+            if hessian is H:
+                # Keep the workspace (warm) for the next solves; a proximal one only until
+                # _CALM_SOLVES of them in a row succeed (a degenerate configuration tends
+                # to last, but the plain mode is the more accurate).
+                ws.model = model
+                if settings is self._proximal_settings:
+                    ws.proximal = True
+                    ws.calm = 0
+            if lo is not blower:
+                # x satisfies the stretched or widened holds only: keep them for the
+                # levels below (and the widening for this level in the next solves).
+                blower[held] = lo[held]
+                bupper[held] = hi[held]
+            if factor > ws.widen:
+                ws.widen = factor
+                ws.calm = 0
+            return x, ax, eq2, w, in2, info["iterations"]
+        return None
+
+    def _box(self, field: str, value: ArrayLike) -> FloatArray:
+        try:
+            box = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InputError(field, f"expected numbers, got {type(value).__name__}") from exc
+        if box.shape != (self.n,):
+            raise InputError(field, f"expected shape ({self.n},), got {box.shape}")
+        return box
+
+    @staticmethod
+    def _reject_box(lo: FloatArray, hi: FloatArray) -> None:
+        """Raise the InputError that explains why the box is unusable."""
+        for field, box in (("lower", lo), ("upper", hi)):
+            if np.isnan(box).any():
+                j = int(np.flatnonzero(np.isnan(box))[0])
+                raise InputError(field, f"contains NaN at index {j}")
+        crossed = np.flatnonzero(~(lo <= hi))
+        if crossed.size:
+            j = int(crossed[0])
+            raise InputError("lower", f"exceeds upper at index {j}: {lo[j]!r} > {hi[j]!r}")
+        if (lo >= _DAQP_INF).any():
+            j = int(np.flatnonzero(lo >= _DAQP_INF)[0])
+            raise InputError("lower", f"is +inf (or beyond 1e30) at index {j}")
+        j = int(np.flatnonzero(hi <= -_DAQP_INF)[0])
+        raise InputError("upper", f"is -inf (or beyond -1e30) at index {j}")
+
+
+def _slack(
+    level: Level, x: FloatArray
+) -> tuple[FloatArray | None, float, FloatArray | None, float]:
+    """Return ``(A x, ‖A x − b‖², w, ‖w‖²)`` of ``level`` at ``x``, where
+    ``w = clip(C x, l, u) − C x`` is the smallest inequality slack (``None`` and 0 where the
+    level has no such rows)."""
+    ax = w = None
+    eq2 = in2 = 0.0
+    Ae = level.eq_matrix
+    if Ae is not None:
+        ax = Ae @ x
+        r = ax - level.eq_target
+        eq2 = float(r @ r)
+    C = level.ineq_matrix
+    if C is not None:
+        cx = C @ x
+        w = np.minimum(np.maximum(cx, level.ineq_lower), level.ineq_upper)
+        w -= cx
+        in2 = float(w @ w)
+    return ax, eq2, w, in2
+
+
+def _size(level: Level, x: FloatArray) -> float:
+    """``‖[A x; C x]‖``: the scale of the values of the rows of ``level`` at ``x``."""
+    size2 = 0.0
+    if level.eq_matrix is not None:
+        ax = level.eq_matrix @ x
+        size2 += float(ax @ ax)
+    if level.ineq_matrix is not None:
+        cx = level.ineq_matrix @ x
+        size2 += float(cx @ cx)
+    return math.sqrt(size2)

@@ -1,0 +1,334 @@
+"""The CANOPIES Farming Robot as MJCF, written from primitive geoms (paper Section III-A).
+
+Kinematic structure: a tracked mobile base (modelled as planar x, y, yaw joints; the tracks'
+no-sideways-slip constraint is a task of the controller), a torso with a revolute (yaw) and a
+prismatic (lift) joint, two 7-DoF arms each with a wrist force/torque sensor, a wrist RGB-D
+camera, a two-finger gripper, scissors and a tool centre point (TCP) site, and a 2-DoF
+pan/tilt head carrying the head RGB-D camera. n = 3 + 2 + 2·7 + 2 = 21 controlled joints.
+
+Numbers follow a TIAGo++-like build (design notes): torso lift 0–0.35 m, arm mounts ±0.19 m
+lateral, reach ≈ 0.85 m, the arm joint and velocity limits of that arm, head pan ±1.309 rad,
+tilt −1.047..0.785 rad, and D435-like cameras (vertical field of view 42.5°, fy ≈ 615 px at
+640×480).
+
+Frames: world z up; the base's +x is its forward direction. At zero arm angles an arm points
+along the torso's +x; each TCP frame has +x along the approach direction (out of the palm),
++y along the finger closing direction and +z completing the right-handed frame. The cameras
+look along their body's +x (MuJoCo cameras look along their own −z; ``xyaxes`` handles it).
+
+The robot's geoms do not collide with anything (``contype = conaffinity = 0``): a
+velocity-controlled manipulator among soft canes and leaves; the physical interactions that
+matter here, the operator's hand and the held bunch, enter through applied forces and the
+grasp weld. Arms, torso and head are gravity-compensated; every controlled joint is driven by
+a velocity actuator whose control range is the joint's velocity limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+
+from vendemmia.robot.description import ArmDescription, RobotDescription
+
+# Joint limits (rad, or m for the lift) and velocity limits (rad/s or m/s).
+ARM_POSITION_LIMITS: tuple[tuple[float, float], ...] = (
+    (-1.178, 1.571),
+    (-1.178, 1.571),
+    (-0.785, 3.927),
+    (-0.393, 2.356),
+    (-2.094, 2.094),
+    (-1.414, 1.414),
+    (-2.094, 2.094),
+)
+ARM_VELOCITY_LIMITS: tuple[float, ...] = (2.7, 3.66, 4.58, 4.58, 1.95, 1.76, 1.76)
+TORSO_LIFT_RANGE = (0.0, 0.35)
+TORSO_YAW_RANGE = (-1.571, 1.571)
+HEAD_PAN_RANGE = (-1.309, 1.309)
+HEAD_TILT_RANGE = (-1.047, 0.785)
+BASE_LINEAR_SPEED = 0.5  # m/s
+BASE_YAW_RATE = 0.8  # rad/s
+TORSO_LIFT_SPEED = 0.07  # m/s
+TORSO_YAW_RATE = 0.6  # rad/s
+HEAD_RATE = 3.0  # rad/s
+
+ARM_MOUNT_LATERAL = 0.19  # m, either side of the torso axis
+SHOULDER_HEIGHT = 0.62  # m above the lift joint; the lift joint sits 0.42 m above the ground
+UPPER_ARM = 0.32  # m
+FOREARM = 0.30  # m
+WRIST_TO_FT = 0.06  # m, from the last joint to the force/torque sensor
+FT_TO_TCP = 0.16  # m, from the sensor to the point between the fingertips
+GRIPPER_MASS = 0.8  # kg beyond the force/torque sensor (palm, fingers, scissors)
+
+CAMERA_FOVY_DEG = 42.5
+CAMERA_RESOLUTION = (640, 480)
+
+ARMS = ("left", "right")
+ARM_JOINT_COUNT = 7
+
+# A working posture in front of the robot, inside every limit.
+NOMINAL_ARM = (0.0, -0.55, 0.0, 1.35, 0.0, -0.55, 0.0)
+
+
+def arm_joint_names(side: str) -> tuple[str, ...]:
+    """Names of the seven joints of arm ``side`` ("left" or "right"), shoulder first."""
+    return tuple(f"{side}_arm_{i}" for i in range(1, ARM_JOINT_COUNT + 1))
+
+
+BASE_JOINTS = ("base_x", "base_y", "base_yaw")
+TORSO_JOINTS = ("torso_yaw", "torso_lift")
+HEAD_JOINTS = ("head_pan", "head_tilt")
+JOINT_NAMES: tuple[str, ...] = (
+    BASE_JOINTS + TORSO_JOINTS + arm_joint_names("left") + arm_joint_names("right") + HEAD_JOINTS
+)
+
+
+def _camera_xml(name: str, pos: str) -> str:
+    # Camera looking along the parent's +x, image up along the parent's +z.
+    return f'<camera name="{name}" pos="{pos}" xyaxes="0 -1 0 0 0 1" fovy="{CAMERA_FOVY_DEG}"/>'
+
+
+def _arm_xml(side: str) -> str:
+    sign = 1.0 if side == "left" else -1.0
+    j = arm_joint_names(side)
+    lim = ARM_POSITION_LIMITS
+    p = side
+    return f"""
+      <body name="{p}_arm_mount" pos="0.05 {sign * ARM_MOUNT_LATERAL:.3f} {SHOULDER_HEIGHT}"
+            gravcomp="1">
+        <geom type="cylinder" size="0.055 0.04" rgba="0.25 0.25 0.28 1" mass="1.0"/>
+        <body name="{p}_arm_link1" gravcomp="1">
+          <joint name="{j[0]}" axis="0 0 1" range="{lim[0][0]} {lim[0][1]}"/>
+          <geom type="cylinder" size="0.05 0.05" pos="0 0 0" rgba="0.8 0.8 0.82 1" mass="1.2"/>
+          <body name="{p}_arm_link2" gravcomp="1">
+            <joint name="{j[1]}" axis="0 1 0" range="{lim[1][0]} {lim[1][1]}"/>
+            <geom type="sphere" size="0.055" rgba="0.25 0.25 0.28 1" mass="1.0"/>
+            <body name="{p}_arm_link3" gravcomp="1">
+              <joint name="{j[2]}" axis="1 0 0" range="{lim[2][0]} {lim[2][1]}"/>
+              <geom type="capsule" fromto="0.04 0 0 {UPPER_ARM - 0.04} 0 0" size="0.045"
+                    rgba="0.8 0.8 0.82 1" mass="1.8"/>
+              <body name="{p}_arm_link4" pos="{UPPER_ARM} 0 0" gravcomp="1">
+                <joint name="{j[3]}" axis="0 1 0" range="{lim[3][0]} {lim[3][1]}"/>
+                <geom type="sphere" size="0.048" rgba="0.25 0.25 0.28 1" mass="0.8"/>
+                <body name="{p}_arm_link5" gravcomp="1">
+                  <joint name="{j[4]}" axis="1 0 0" range="{lim[4][0]} {lim[4][1]}"/>
+                  <geom type="capsule" fromto="0.04 0 0 {FOREARM - 0.04} 0 0" size="0.04"
+                        rgba="0.8 0.8 0.82 1" mass="1.2"/>
+                  <body name="{p}_arm_link6" pos="{FOREARM} 0 0" gravcomp="1">
+                    <joint name="{j[5]}" axis="0 1 0" range="{lim[5][0]} {lim[5][1]}"/>
+                    <geom type="sphere" size="0.04" rgba="0.25 0.25 0.28 1" mass="0.5"/>
+                    <body name="{p}_arm_link7" gravcomp="1">
+                      <joint name="{j[6]}" axis="1 0 0" range="{lim[6][0]} {lim[6][1]}"/>
+                      <geom type="cylinder" fromto="0.0 0 0 {WRIST_TO_FT} 0 0" size="0.035"
+                            rgba="0.25 0.25 0.28 1" mass="0.3"/>
+                      <body name="{p}_wrist_camera_mount" pos="0.03 0 0.065">
+                        <geom type="box" size="0.0125 0.045 0.0125" rgba="0.1 0.1 0.1 1"
+                              mass="0.07"/>
+                        {_camera_xml(f"{p}_wrist_camera", "0.013 0 0")}
+                      </body>
+                      <body name="{p}_gripper" pos="{WRIST_TO_FT} 0 0" gravcomp="1">
+                        <site name="{p}_ft" size="0.01" rgba="1 0.5 0 1"/>
+                        <geom type="box" pos="0.04 0 0" size="0.04 0.05 0.03"
+                              rgba="0.15 0.35 0.15 1" mass="{GRIPPER_MASS - 0.2}"/>
+                        <body name="{p}_finger_a" pos="0.1 0.03 0">
+                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0" range="0 0.028"
+                                 damping="2" armature="0.01"/>
+                          <geom type="box" pos="0.03 0 0" size="0.03 0.006 0.012"
+                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
+                        </body>
+                        <body name="{p}_finger_b" pos="0.1 -0.03 0">
+                          <joint name="{p}_finger_b" type="slide" axis="0 1 0" range="0 0.028"
+                                 damping="2" armature="0.01"/>
+                          <geom type="box" pos="0.03 0 0" size="0.03 0.006 0.012"
+                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
+                        </body>
+                        <body name="{p}_scissors" pos="0.1 0 0.022">
+                          <joint name="{p}_scissors" type="hinge" axis="0 0 1" range="0 0.6"
+                                 damping="0.5" armature="0.01"/>
+                          <geom type="box" pos="0.035 0 0" size="0.035 0.002 0.004"
+                                rgba="0.85 0.85 0.9 1" mass="0.1"/>
+                        </body>
+                        <site name="{p}_tcp" pos="{FT_TO_TCP} 0 0" size="0.008" rgba="1 0 0 1"/>
+                        <site name="{p}_blade" pos="{FT_TO_TCP} 0 0.015" size="0.006"
+                              rgba="0 0 1 1"/>
+                      </body>
+                    </body>
+                  </body>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>"""
+
+
+@dataclass(frozen=True)
+class RobotMjcf:
+    """MJCF fragments of the robot, to be placed in a larger scene.
+
+    Attributes:
+        body: the robot's top-level ``<body>`` element (goes in ``<worldbody>``).
+        actuators: the contents of ``<actuator>``.
+        sensors: the contents of ``<sensor>``.
+        defaults: the contents of ``<default>`` (a default class named ``robot``).
+        equalities: the contents of ``<equality>`` (the fingers move together).
+    """
+
+    body: str
+    actuators: str
+    sensors: str
+    defaults: str
+    equalities: str
+
+    def standalone_xml(self) -> str:
+        """A complete model: the robot alone on a floor, for kinematics and tests."""
+        return f"""<mujoco model="farming_robot">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast"/>
+  <default>{self.defaults}</default>
+  <worldbody>
+    <light pos="0 0 4" dir="0 0 -1"/>
+    <geom name="floor" type="plane" size="5 5 0.1" rgba="0.4 0.35 0.3 1"/>
+    {self.body}
+  </worldbody>
+  <actuator>{self.actuators}</actuator>
+  <sensor>{self.sensors}</sensor>
+  <equality>{self.equalities}</equality>
+</mujoco>"""
+
+
+def farming_robot_mjcf() -> RobotMjcf:
+    """Return the MJCF fragments of the farming robot (see the module docstring)."""
+    body = f"""
+  <body name="base" childclass="robot">
+    <joint name="base_x" type="slide" axis="1 0 0"/>
+    <joint name="base_y" type="slide" axis="0 1 0"/>
+    <joint name="base_yaw" type="hinge" axis="0 0 1"/>
+    <geom type="box" pos="0 0 0.2" size="0.42 0.3 0.13" rgba="0.85 0.45 0.1 1" mass="120"/>
+    <geom type="box" pos="0 0.33 0.12" size="0.45 0.07 0.12" rgba="0.12 0.12 0.12 1" mass="15"/>
+    <geom type="box" pos="0 -0.33 0.12" size="0.45 0.07 0.12" rgba="0.12 0.12 0.12 1"
+          mass="15"/>
+    <body name="torso_base" pos="0 0 0.33" gravcomp="1">
+      <joint name="torso_yaw" type="hinge" axis="0 0 1"
+             range="{TORSO_YAW_RANGE[0]} {TORSO_YAW_RANGE[1]}"/>
+      <geom type="cylinder" pos="0 0 0.05" size="0.13 0.05" rgba="0.3 0.3 0.32 1" mass="8"/>
+      <body name="torso" pos="0 0 0.09" gravcomp="1">
+        <joint name="torso_lift" type="slide" axis="0 0 1"
+               range="{TORSO_LIFT_RANGE[0]} {TORSO_LIFT_RANGE[1]}"/>
+        <geom type="box" pos="0 0 0.36" size="0.1 0.14 0.3" rgba="0.9 0.9 0.92 1" mass="12"/>
+        <geom type="box" pos="0.05 0 {SHOULDER_HEIGHT}" size="0.06 0.2 0.05"
+              rgba="0.3 0.3 0.32 1" mass="2"/>
+        <body name="head" pos="0.02 0 0.8" gravcomp="1">
+          <joint name="head_pan" axis="0 0 1" range="{HEAD_PAN_RANGE[0]} {HEAD_PAN_RANGE[1]}"/>
+          <geom type="cylinder" size="0.03 0.04" rgba="0.3 0.3 0.32 1" mass="0.3"/>
+          <body name="head_tilt_link" pos="0 0 0.08" gravcomp="1">
+            <joint name="head_tilt" axis="0 1 0"
+                   range="{HEAD_TILT_RANGE[0]} {HEAD_TILT_RANGE[1]}"/>
+            <geom type="box" pos="0.02 0 0" size="0.07 0.1 0.06" rgba="0.9 0.9 0.92 1"
+                  mass="1.0"/>
+            <geom type="box" pos="0.09 0 0" size="0.0125 0.045 0.0125" rgba="0.1 0.1 0.1 1"
+                  mass="0.07"/>
+            {_camera_xml("head_camera", "0.103 0 0")}
+            <site name="head_camera" pos="0.103 0 0" size="0.01"/>
+          </body>
+        </body>
+        {_arm_xml("left")}
+        {_arm_xml("right")}
+      </body>
+    </body>
+  </body>"""
+
+    actuators = []
+    base_rates = {"base_x": BASE_LINEAR_SPEED, "base_y": BASE_LINEAR_SPEED,
+                  "base_yaw": BASE_YAW_RATE}
+    gains = {"base_x": 20000.0, "base_y": 20000.0, "base_yaw": 20000.0}
+    for name, rate in base_rates.items():
+        actuators.append(_velocity_actuator(name, rate, gains[name], 5000.0))
+    actuators.append(_velocity_actuator("torso_yaw", TORSO_YAW_RATE, 8000.0, 2000.0))
+    actuators.append(_velocity_actuator("torso_lift", TORSO_LIFT_SPEED, 20000.0, 4000.0))
+    for side in ARMS:
+        for name, rate in zip(arm_joint_names(side), ARM_VELOCITY_LIMITS, strict=True):
+            actuators.append(_velocity_actuator(name, rate, 800.0, 300.0))
+    for name in HEAD_JOINTS:
+        actuators.append(_velocity_actuator(name, HEAD_RATE, 50.0, 20.0))
+    for side in ARMS:
+        # Position servos: ctrl 0 = open, the joint range end = closed.
+        actuators.append(
+            f'<position name="{side}_gripper" joint="{side}_finger_a" kp="400" '
+            f'ctrlrange="0 0.028" forcerange="-40 40"/>'
+        )
+        actuators.append(
+            f'<position name="{side}_scissors" joint="{side}_scissors" kp="20" '
+            f'ctrlrange="0 0.6" forcerange="-10 10"/>'
+        )
+
+    sensors = []
+    for side in ARMS:
+        sensors.append(f'<force name="{side}_wrist_force" site="{side}_ft"/>')
+        sensors.append(f'<torque name="{side}_wrist_torque" site="{side}_ft"/>')
+    for name in JOINT_NAMES:
+        sensors.append(f'<jointpos name="{name}_pos" joint="{name}"/>')
+        sensors.append(f'<jointvel name="{name}_vel" joint="{name}"/>')
+
+    defaults = """
+    <default class="robot">
+      <joint damping="0" armature="0.05" limited="auto"/>
+      <geom contype="0" conaffinity="0" group="2"/>
+      <site group="3"/>
+    </default>"""
+    equalities = "\n    ".join(
+        f'<joint name="{side}_fingers" joint1="{side}_finger_b" joint2="{side}_finger_a" '
+        f'polycoef="0 1 0 0 0"/>'
+        for side in ARMS
+    )
+    return RobotMjcf(
+        body=body,
+        actuators="\n    ".join(actuators),
+        sensors="\n    ".join(sensors),
+        defaults=defaults,
+        equalities=equalities,
+    )
+
+
+def _velocity_actuator(joint: str, limit: float, kv: float, force: float) -> str:
+    return (
+        f'<velocity name="{joint}" joint="{joint}" kv="{kv}" ctrlrange="{-limit} {limit}" '
+        f'forcerange="{-force} {force}"/>'
+    )
+
+
+def farming_robot_description() -> RobotDescription:
+    """The controller's view of the farming robot: 21 joints, two arms, a head camera."""
+    arms = tuple(
+        ArmDescription(
+            name=side,
+            tcp_site=f"{side}_tcp",
+            ft_site=f"{side}_ft",
+            force_sensor=f"{side}_wrist_force",
+            torque_sensor=f"{side}_wrist_torque",
+            camera=f"{side}_wrist_camera",
+            gripper_actuator=f"{side}_gripper",
+            scissors_actuator=f"{side}_scissors",
+        )
+        for side in ARMS
+    )
+    posture: dict[str, float] = {"torso_lift": 0.15, "head_tilt": 0.35}
+    for side in ARMS:
+        sign = 1.0 if side == "left" else -1.0
+        for name, value in zip(arm_joint_names(side), NOMINAL_ARM, strict=True):
+            posture[name] = value
+        # Elbows slightly outward.
+        posture[f"{side}_arm_1"] = 0.0 * sign
+    return RobotDescription(
+        joints=JOINT_NAMES,
+        arms=arms,
+        planar_base=BASE_JOINTS,
+        head_camera_site="head_camera",
+        head_camera="head_camera",
+        nominal_posture=posture,
+    )
+
+
+def farming_robot_model() -> mujoco.MjModel:
+    """Compile the farming robot alone on a floor (for kinematics, tests and benchmarks)."""
+    return mujoco.MjModel.from_xml_string(farming_robot_mjcf().standalone_xml())

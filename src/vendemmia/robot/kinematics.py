@@ -1,0 +1,194 @@
+"""Forward kinematics and Jacobians of any MJCF robot, computed by MuJoCo (paper Eq. 1–2).
+
+:class:`Kinematics` owns a private ``MjData``: it never touches a simulation's state. Given the
+controlled joints (hinge or slide, one degree of freedom each) it maps the controller's joint
+vector ``q`` (rad or m, in the order of :attr:`RobotDescription.joints`) to site poses in the
+world frame and to site Jacobians whose columns follow the same order.
+
+Twists are ``[linear velocity (m/s); angular velocity (rad/s)]`` of the site origin, in the
+world frame. The stacked end-effector Jacobian has 6 rows per arm, in the description's arm
+order (Eq. 2: rows [left 6; right 6] for the farming robot).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vendemmia.errors import ConfigurationError
+from vendemmia.robot.description import RobotDescription
+from vendemmia.validation import FloatArray, as_vector
+
+
+class Pose(NamedTuple):
+    """A rigid pose in the world frame: position (m) and rotation matrix (3×3, frame→world)."""
+
+    position: FloatArray
+    rotation: FloatArray
+
+
+class JointLimits(NamedTuple):
+    """Joint limits as arrays in the order of the controlled joints.
+
+    ``position_lower``/``position_upper`` in rad or m (±inf when unbounded);
+    ``velocity_lower``/``velocity_upper`` in rad/s or m/s.
+    """
+
+    position_lower: FloatArray
+    position_upper: FloatArray
+    velocity_lower: FloatArray
+    velocity_upper: FloatArray
+
+
+_SUPPORTED_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+
+
+def _velocity_limits_from_actuators(
+    model: mujoco.MjModel, joint_ids: Sequence[int]
+) -> tuple[FloatArray, FloatArray] | None:
+    """Velocity limits read from the control range of velocity actuators driving each joint."""
+    lower = np.full(len(joint_ids), np.nan)
+    upper = np.full(len(joint_ids), np.nan)
+    index = {jid: i for i, jid in enumerate(joint_ids)}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        jid = int(model.actuator_trnid[a, 0])
+        # A velocity actuator has gain kv on ctrl and bias -kv on qvel.
+        is_velocity = model.actuator_biasprm[a, 2] != 0.0 and model.actuator_biasprm[a, 1] == 0.0
+        if jid in index and is_velocity and model.actuator_ctrllimited[a]:
+            lower[index[jid]], upper[index[jid]] = model.actuator_ctrlrange[a]
+    if np.isnan(lower).any():
+        return None
+    return lower, upper
+
+
+class Kinematics:
+    """Site poses and Jacobians for the controlled joints of an MJCF model.
+
+    Args:
+        model: the compiled model (a simulation's model may be shared; it is only read).
+        description: which joints are controlled and which sites are the end-effectors.
+        velocity_limits: symmetric velocity limits (rad/s or m/s) per controlled joint; if
+            omitted they are read from the control ranges of the velocity actuators that drive
+            the joints, and a joint without one is an error.
+
+    Raises:
+        ConfigurationError: a named joint or site is missing, a joint is not a hinge or slide,
+            or a velocity limit cannot be found.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        description: RobotDescription,
+        velocity_limits: ArrayLike | None = None,
+    ) -> None:
+        self.model = model
+        self.description = description
+        self.data = mujoco.MjData(model)
+        joint_ids = []
+        for name in description.joints:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0:
+                raise ConfigurationError(f"joints: no joint named {name!r} in the model")
+            if int(model.jnt_type[jid]) not in _SUPPORTED_JOINTS:
+                raise ConfigurationError(f"joints: {name!r} must be a hinge or a slide")
+            joint_ids.append(jid)
+        self.joint_ids = np.array(joint_ids, dtype=int)
+        self.qpos_index = model.jnt_qposadr[self.joint_ids].astype(int)
+        self.dof_index = model.jnt_dofadr[self.joint_ids].astype(int)
+        self.n = len(joint_ids)
+
+        self.tcp_site_ids = np.array(
+            [self.site_id(arm.tcp_site, "arms.tcp_site") for arm in description.arms], dtype=int
+        )
+        self._tcp_sites = [int(s) for s in self.tcp_site_ids]
+        self.head_camera_site_id = (
+            self.site_id(description.head_camera_site, "head_camera_site")
+            if description.head_camera_site
+            else None
+        )
+
+        limited = model.jnt_limited[self.joint_ids].astype(bool)
+        ranges = model.jnt_range[self.joint_ids]
+        position_lower = np.where(limited, ranges[:, 0], -np.inf)
+        position_upper = np.where(limited, ranges[:, 1], np.inf)
+        if velocity_limits is None:
+            found = _velocity_limits_from_actuators(model, self.joint_ids)
+            if found is None:
+                raise ConfigurationError(
+                    "velocity_limits: not given and not every joint has a velocity actuator "
+                    "with a control range"
+                )
+            velocity_lower, velocity_upper = found
+        else:
+            limits = as_vector("velocity_limits", velocity_limits, self.n)
+            if (limits <= 0).any():
+                raise ConfigurationError("velocity_limits: must be > 0")
+            velocity_lower, velocity_upper = -limits, limits.copy()
+        self.limits = JointLimits(position_lower, position_upper, velocity_lower, velocity_upper)
+
+        bounded = np.isfinite(position_lower) & np.isfinite(position_upper)
+        posture = np.zeros(self.n)
+        posture[bounded] = 0.5 * (position_lower[bounded] + position_upper[bounded])
+        for name, value in description.nominal_posture.items():
+            posture[description.joints.index(name)] = value
+        self.nominal_posture = posture
+
+        # Full-width Jacobians of every TCP, rows [linear; angular] per site; MuJoCo writes
+        # into contiguous row blocks, and one gather selects the controlled columns.
+        self._jac_full = np.zeros((6 * len(self.tcp_site_ids), model.nv))
+        self._jac_site = np.zeros((6, model.nv))
+
+    def site_id(self, name: str, field: str = "site") -> int:
+        """Return the id of site ``name``; raise ConfigurationError naming ``field`` if absent."""
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        if sid < 0:
+            raise ConfigurationError(f"{field}: no site named {name!r} in the model")
+        return int(sid)
+
+    def update(self, q: ArrayLike) -> None:
+        """Set the controlled joints to ``q`` and recompute frames (validated)."""
+        self.update_unchecked(as_vector("q", q, self.n))
+
+    def update_unchecked(self, q: FloatArray) -> None:
+        """As :meth:`update`, for a ``q`` already known to be a finite float64 (n,) array."""
+        self.data.qpos[self.qpos_index] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    def site_pose(self, site_id: int) -> Pose:
+        """Pose of a site in the world frame, at the last :meth:`update`."""
+        return Pose(
+            self.data.site_xpos[site_id].copy(), self.data.site_xmat[site_id].reshape(3, 3).copy()
+        )
+
+    def tcp_poses(self) -> tuple[Pose, ...]:
+        """Pose of every end-effector TCP, in the description's arm order."""
+        return tuple(self.site_pose(int(s)) for s in self.tcp_site_ids)
+
+    def site_jacobian(self, site_id: int, out: FloatArray | None = None) -> FloatArray:
+        """The 6×n Jacobian [linear; angular] of a site, columns in controlled-joint order."""
+        full = self._jac_site
+        mujoco.mj_jacSite(self.model, self.data, full[:3], full[3:], site_id)
+        if out is None:
+            return full[:, self.dof_index]
+        out[:] = full[:, self.dof_index]
+        return out
+
+    def tcp_jacobian(self, out: FloatArray | None = None) -> FloatArray:
+        """The stacked end-effector Jacobian of Eq. 1–2: (6·arms)×n, rows arm by arm."""
+        full = self._jac_full
+        for k, sid in enumerate(self._tcp_sites):
+            mujoco.mj_jacSite(
+                self.model, self.data, full[6 * k : 6 * k + 3], full[6 * k + 3 : 6 * k + 6], sid
+            )
+        if out is None:
+            return full[:, self.dof_index]
+        out[:] = full[:, self.dof_index]
+        return out

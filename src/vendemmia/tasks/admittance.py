@@ -1,0 +1,128 @@
+"""Secondary task, autonomous mode: the admittance task of paper Eq. 13–24.
+
+The end-effector should behave as a mass–damper–spring around its planned trajectory,
+
+    K_M ã + K_D ṽ + K_P x̃ = −h,        ã = a_d − a, ṽ = v_d − v, x̃ = x_d ⊖ x,
+
+where h is the measured wrench in the paper's sense: the wrench the robot exerts on the
+environment (h = −f_ext for an external wrench f_ext applied to the tool). Approximating
+a(t) = (v(t) − v_p)/Ts (Eq. 20), with v_p the end-effector twist of the previous tick, and
+v = J q̇ (Eq. 1) gives the task rows (Eq. 24, signs made consistent):
+
+    (K_M/Ts + K_D) J q̇ = K_M a_d + (K_M/Ts) v_p + K_D v_d + K_P x̃ − h.
+
+Consequences that the tests check: a constant push f_ext along +x moves the tool along +x and
+it settles at x_d + f/K_P (10 N → 12.5 mm with the gains of Eq. 27), critically damped since
+K_D = 2√(K_M K_P). Twists and wrenches are [linear; angular] in the world frame at the TCP;
+the orientation error is the rotation vector of R_d Rᵀ (the paper's o_d ∗ o⁻¹).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vendemmia.errors import ConfigurationError
+from vendemmia.geometry import rotation_log
+from vendemmia.robot.kinematics import Pose
+from vendemmia.tasks.rows import EqualityRows
+from vendemmia.types import EndEffectorTarget
+from vendemmia.validation import FloatArray, as_positive, as_vector
+
+
+def _paper_mass() -> FloatArray:
+    return np.array([20.0, 20.0, 20.0, 3.0, 3.0, 3.0])
+
+
+def _paper_damping() -> FloatArray:
+    return np.array([253.0, 253.0, 253.0, 27.0, 27.0, 27.0])
+
+
+def _paper_stiffness() -> FloatArray:
+    return np.array([800.0, 800.0, 800.0, 60.0, 60.0, 60.0])
+
+
+@dataclass(frozen=True)
+class AdmittanceGains:
+    """Diagonal virtual mass, damping and stiffness of one end-effector (Eq. 17–19, 27).
+
+    Attributes:
+        mass: K_M, [kg ×3, kg·m² ×3].
+        damping: K_D, [N·s/m ×3, N·m·s/rad ×3].
+        stiffness: K_P, [N/m ×3, N·m/rad ×3].
+    Defaults are the paper's autonomous-mode gains (Eq. 27).
+    """
+
+    mass: FloatArray = field(default_factory=_paper_mass)
+    damping: FloatArray = field(default_factory=_paper_damping)
+    stiffness: FloatArray = field(default_factory=_paper_stiffness)
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "damping", "stiffness"):
+            value = as_vector(f"gains.{name}", getattr(self, name), 6)
+            object.__setattr__(self, name, value)
+        if (self.mass <= 0).any():
+            raise ConfigurationError("gains.mass: every virtual mass must be > 0")
+        if (self.damping < 0).any() or (self.stiffness < 0).any():
+            raise ConfigurationError("gains.damping, gains.stiffness: must be ≥ 0")
+
+    @classmethod
+    def uniform(
+        cls, mass: ArrayLike, damping: ArrayLike, stiffness: ArrayLike
+    ) -> AdmittanceGains:
+        """Gains from (linear, angular) pairs, e.g. ``uniform((20, 3), (253, 27), (800, 60))``."""
+        m, d, k = (np.repeat(np.asarray(v, dtype=float), 3) for v in (mass, damping, stiffness))
+        return cls(m, d, k)
+
+
+class AdmittanceTask:
+    """Admittance rows (Eq. 24) for one end-effector.
+
+    Args:
+        gains: K_M, K_D, K_P (default: Eq. 27).
+        dt: control period Ts (s).
+    """
+
+    def __init__(self, dt: float, gains: AdmittanceGains | None = None) -> None:
+        self.dt = as_positive("dt", dt)
+        self.gains = gains if gains is not None else AdmittanceGains()
+        self._inertia_rate = self.gains.mass / self.dt  # K_M / Ts
+        self._row_scale = self._inertia_rate + self.gains.damping  # K_M/Ts + K_D
+
+    def rows(
+        self,
+        jacobian: FloatArray,
+        pose: Pose,
+        previous_twist: FloatArray,
+        wrench: FloatArray,
+        target: EndEffectorTarget,
+    ) -> EqualityRows:
+        """The six rows (K_M/Ts + K_D) J q̇ = b of Eq. 24.
+
+        Args:
+            jacobian: 6×n TCP Jacobian [linear; angular], world frame.
+            pose: current TCP pose.
+            previous_twist: v_p, the TCP twist of the previous tick (m/s, rad/s).
+            wrench: h, the wrench the robot exerts on the environment [N; N·m], world frame.
+            target: the desired sample x_d, v_d, a_d.
+        """
+        g = self.gains
+        error = np.empty(6)
+        error[:3] = target.position - pose.position
+        error[3:] = rotation_log(target.rotation @ pose.rotation.T)
+        target_rhs = (
+            g.mass * target.acceleration
+            + self._inertia_rate * previous_twist
+            + g.damping * target.twist
+            + g.stiffness * error
+            - wrench
+        )
+        return EqualityRows(self._row_scale[:, None] * jacobian, target_rhs)
+
+    def pose_error(self, pose: Pose, target: EndEffectorTarget) -> FloatArray:
+        """x̃ = x_d ⊖ x (Eq. 16): [position error (m); rotation vector (rad)]."""
+        return np.concatenate(
+            [target.position - pose.position, rotation_log(target.rotation @ pose.rotation.T)]
+        )

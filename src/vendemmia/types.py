@@ -1,0 +1,80 @@
+"""Plain data types exchanged between layers (planning → control, control → logging)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vendemmia.geometry import quat_to_matrix
+from vendemmia.validation import FloatArray, as_quaternion, as_vector
+
+
+class ArmMode(Enum):
+    """Control mode of one arm (paper Section III-C)."""
+
+    AUTONOMOUS = "autonomous"
+    """The arm tracks its planned trajectory through the admittance task (Eq. 24)."""
+    HAND_GUIDING = "hand_guiding"
+    """The operator leads: a free mass–damper, K_P = 0, v_d = a_d = 0 (Eq. 25–26)."""
+
+
+def _zero3() -> FloatArray:
+    return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class EndEffectorTarget:
+    """One sample of a desired end-effector trajectory (paper Eq. 13), world frame.
+
+    Attributes:
+        position: desired TCP position p_d (m).
+        orientation: desired orientation o_d as a unit quaternion (w, x, y, z).
+        linear_velocity: ṗ_d (m/s).
+        angular_velocity: ω_d (rad/s).
+        linear_acceleration: p̈_d (m/s²).
+        angular_acceleration: α_d (rad/s²).
+    """
+
+    position: FloatArray
+    orientation: FloatArray
+    linear_velocity: FloatArray = field(default_factory=_zero3)
+    angular_velocity: FloatArray = field(default_factory=_zero3)
+    linear_acceleration: FloatArray = field(default_factory=_zero3)
+    angular_acceleration: FloatArray = field(default_factory=_zero3)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "position",
+            "linear_velocity",
+            "angular_velocity",
+            "linear_acceleration",
+            "angular_acceleration",
+        ):
+            object.__setattr__(self, name, as_vector(f"target.{name}", getattr(self, name), 3))
+        object.__setattr__(
+            self, "orientation", as_quaternion("target.orientation", self.orientation)
+        )
+        object.__setattr__(self, "_rotation", quat_to_matrix(self.orientation))
+
+    @property
+    def rotation(self) -> FloatArray:
+        """The desired orientation as a rotation matrix (frame → world)."""
+        return self._rotation  # type: ignore[attr-defined, no-any-return]
+
+    @property
+    def twist(self) -> FloatArray:
+        """v_d = [ṗ_d; ω_d] (6,)."""
+        return np.concatenate([self.linear_velocity, self.angular_velocity])
+
+    @property
+    def acceleration(self) -> FloatArray:
+        """a_d = [p̈_d; α_d] (6,)."""
+        return np.concatenate([self.linear_acceleration, self.angular_acceleration])
+
+    @classmethod
+    def hold(cls, position: ArrayLike, orientation: ArrayLike) -> EndEffectorTarget:
+        """A motionless target at a pose."""
+        return cls(np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))

@@ -1,0 +1,93 @@
+"""Benchmark of the world: physics real-time factor, with and without a control tick, and
+milliseconds per RGB-D frame at 640×480 and 320×240 (``vendemmia bench sim``).
+
+Figures are medians over ``repeats`` runs. ``physics_rtf`` is the world's ``step`` (MuJoCo
+step, grasp/cut logic, sensor readout, state) with a zero command; ``mujoco_rtf`` is bare
+``mj_step``; ``control_loop_rtf`` adds the caller's control tick (state → command) to every
+step; ``rgbd_ms_*`` include the depth noise model.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+import mujoco
+
+from vendemmia.world.simulation import VineyardSim
+from vendemmia.world.state import RobotCommand, WorldState
+
+
+def run_sim_benchmark(
+    control_tick: Callable[[WorldState], RobotCommand] | None = None,
+    *,
+    scenario: str = "multi",
+    seed: int = 0,
+    sim_seconds: float = 2.0,
+    repeats: int = 3,
+    frames: int = 20,
+) -> dict[str, float]:
+    """Run the benchmark and return its figures (see module docstring)."""
+    sim = VineyardSim(scenario=scenario, seed=seed)
+    steps = max(1, round(sim_seconds / sim.dt))
+    zero = RobotCommand.zero()
+    out: dict[str, float] = {"steps": float(steps), "dt": sim.dt,
+                             "bunches": float(len(sim.spec.bunches))}
+
+    def timed(fn: Callable[[], None]) -> float:
+        samples = []
+        for _ in range(repeats):
+            sim.reset(scenario, seed)
+            for _ in range(50):  # let the scene settle (bunches fall asleep)
+                sim.step(zero)
+            t0 = time.perf_counter()
+            fn()
+            samples.append(time.perf_counter() - t0)
+        return statistics.median(samples)
+
+    def mujoco_only() -> None:
+        m, d = sim.model, sim.data
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+
+    def world_only() -> None:
+        for _ in range(steps):
+            sim.step(zero)
+
+    wall = timed(mujoco_only)
+    out["mujoco_rtf"] = steps * sim.dt / wall
+    out["mujoco_step_us"] = wall / steps * 1e6
+    wall = timed(world_only)
+    out["physics_rtf"] = steps * sim.dt / wall
+    out["world_step_us"] = wall / steps * 1e6
+    if control_tick is not None:
+        def loop() -> None:
+            state = sim.state()
+            for _ in range(steps):
+                state = sim.step(control_tick(state))
+
+        wall = timed(loop)
+        out["control_loop_rtf"] = steps * sim.dt / wall
+        out["control_loop_step_us"] = wall / steps * 1e6
+    else:
+        out["control_loop_rtf"] = float("nan")
+
+    for width, height in ((640, 480), (320, 240)):
+        sim.render("head_camera", width, height)  # warm-up: context creation
+        samples = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(frames):
+                sim.render("head_camera", width, height)
+            samples.append((time.perf_counter() - t0) / frames)
+        out[f"rgbd_ms_{width}x{height}"] = statistics.median(samples) * 1e3
+        samples = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(frames):
+                sim.render("head_camera", width, height, noise=False)
+            samples.append((time.perf_counter() - t0) / frames)
+        out[f"rgbd_clean_ms_{width}x{height}"] = statistics.median(samples) * 1e3
+    sim.close()
+    return out

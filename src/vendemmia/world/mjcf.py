@@ -1,0 +1,240 @@
+"""SceneSpec → a complete MJCF model of the vineyard row with the farming robot.
+
+Names in the model (used by the simulation, the ground truth and segmentation):
+
+- ``bunch{i}`` free body (origin at the top of the rachis), geoms ``bunch{i}_berry{k}`` and
+  ``bunch{i}_rachis``; its peduncle is the chain of bodies ``bunch{i}_ped2`` (lowest, on the
+  bunch), ``bunch{i}_ped1``, ``bunch{i}_ped0`` (top, at the cane), geoms ``bunch{i}_ped{j}``,
+  joined by ball joints; site ``bunch{i}_attach`` at the top end of ``ped0``;
+- equality ``bunch{i}_stem`` (``connect``: ped0's top end to the world, where the cane is);
+  the cut deactivates it;
+- equalities ``{arm}_grasp_bunch{i}_ped{j}`` and ``{arm}_grasp_bunch{i}`` (``weld``: the
+  gripper to a peduncle segment or to the bunch body), inactive until a grasp succeeds;
+- ``leaf{k}``, ``cane{k}``, ``post{k}``, ``wire{k}``, ``crate_*``, ``stand``, ``ground``.
+
+Geom groups: 0 ground, structures, canes and wires, 1 collision proxies (never rendered),
+2 robot, 3 leaves, 4 bunches (berries and rachis), 5 peduncles. Collisions: each bunch
+collides through one invisible capsule ``bunch{i}_proxy`` (contype 2, conaffinity 1) with the
+ground, the posts and the crate (contype 1, conaffinity 2) but not with other bunches; berries
+are visual only (they carry the mass); the robot, leaves, canes, wires and peduncles never
+collide.
+
+Sleeping is enabled: a bunch hanging at rest is put to sleep by MuJoCo (it then costs nothing
+to simulate); the simulation wakes it whenever it is grasped, cut or released.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vendemmia.robot.farming_robot import ARMS, farming_robot_mjcf
+from vendemmia.world.scenario import BunchSpec, SceneSpec
+
+GROUP_STRUCTURE = 0
+GROUP_CANE = 0
+GROUP_PROXY = 1
+GROUP_ROBOT = 2
+GROUP_LEAF = 3
+GROUP_BUNCH = 4
+GROUP_PEDUNCLE = 5
+
+PEDUNCLE_SEGMENTS = 3
+PEDUNCLE_STIFFNESS = 0.05  # N·m/rad per ball joint
+PEDUNCLE_DAMPING = 0.01  # N·m·s/rad per ball joint
+RACHIS_MASS_FRACTION = 0.03
+
+
+def _v(x: np.ndarray | tuple[float, ...] | list[float]) -> str:
+    return " ".join(f"{float(c):.6g}" for c in x)
+
+
+def _rgba(rgb: np.ndarray, alpha: float = 1.0) -> str:
+    return _v([*np.clip(rgb, 0.0, 1.0), alpha])
+
+
+def _yaw_quat(yaw: float) -> str:
+    return _v([math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)])
+
+
+def _bunch_xml(b: BunchSpec) -> str:
+    """The bunch's free body with its peduncle chain as children, pointing up to the cane."""
+    seg = b.peduncle_length / PEDUNCLE_SEGMENTS
+    berry_mass = (1.0 - RACHIS_MASS_FRACTION) * b.mass / len(b.berry_radii)
+    n = b.name
+    lines = [
+        f'<body name="{n}" pos="{_v(b.top)}" quat="{_yaw_quat(b.yaw)}">',
+        f'  <freejoint name="{n}_free"/>',
+        f'  <geom name="{n}_rachis" type="capsule" fromto="0 0 0 0 0 {-0.85 * b.rachis_length:.5f}"'
+        f' size="0.0035" mass="{RACHIS_MASS_FRACTION * b.mass:.6g}" group="{GROUP_BUNCH}"'
+        f' rgba="{_rgba(b.peduncle_color * 0.9)}" contype="0" conaffinity="0"/>',
+    ]
+    for k, (p, r, c) in enumerate(zip(b.berry_positions, b.berry_radii, b.berry_colors,
+                                      strict=True)):
+        lines.append(
+            f'  <geom name="{n}_berry{k}" type="sphere" pos="{_v(p)}" size="{r:.5f}"'
+            f' mass="{berry_mass:.6g}" rgba="{_rgba(c)}" group="{GROUP_BUNCH}" contype="0"'
+            f' conaffinity="0"/>'
+        )
+    extent = np.linalg.norm(b.berry_positions[:, :2], axis=1) + b.berry_radii
+    proxy_r = float(np.clip(0.8 * np.median(extent), 0.02, 0.08))
+    z_top = float(np.max(b.berry_positions[:, 2])) - proxy_r * 0.5
+    z_bot = float(np.min(b.berry_positions[:, 2] - b.berry_radii)) + proxy_r
+    z_bot = min(z_bot, z_top - 0.01)
+    lines.append(
+        f'  <geom name="{n}_proxy" type="capsule" fromto="0 0 {z_top:.5f} 0 0 {z_bot:.5f}"'
+        f' size="{proxy_r:.5f}" mass="0" group="{GROUP_PROXY}" contype="2" conaffinity="1"'
+        f' condim="3" friction="0.8 0.01 0.001" rgba="0.5 0.5 0.5 0.3"/>'
+    )
+    # Peduncle chain: ped2 sits on the bunch, ped0 reaches the cane.
+    depth = ""
+    close = []
+    seg_mass = b.peduncle_mass / PEDUNCLE_SEGMENTS
+    for j in (2, 1, 0):
+        pos = "0 0 0" if j == 2 else f"0 0 {seg:.6g}"
+        depth += "  "
+        lines.append(f'{depth}<body name="{n}_ped{j}" pos="{pos}">')
+        lines.append(
+            f'{depth}  <joint name="{n}_ped{j}_ball" type="ball" stiffness="{PEDUNCLE_STIFFNESS}"'
+            f' damping="{PEDUNCLE_DAMPING}" armature="0.0002"/>'
+        )
+        lines.append(
+            f'{depth}  <geom name="{n}_ped{j}" type="capsule" fromto="0 0 0 0 0 {seg:.6g}"'
+            f' size="{b.peduncle_radius:.5f}" mass="{seg_mass:.6g}" group="{GROUP_PEDUNCLE}"'
+            f' rgba="{_rgba(b.peduncle_color)}" contype="0" conaffinity="0"/>'
+        )
+        if j == 0:
+            lines.append(f'{depth}  <site name="{n}_attach" pos="0 0 {seg:.6g}" size="0.004"'
+                         f' group="5"/>')
+        close.append(f"{depth}</body>")
+    lines.extend(reversed(close))
+    lines.append("</body>")
+    return "\n      ".join(lines)
+
+
+def _crate_xml(spec: SceneSpec) -> str:
+    c = spec.container
+    cx, cy = c.center
+    hx, hy = c.inner_half
+    t = c.wall_thickness
+    h = c.wall_height
+    f = c.floor_height
+    rgba = _rgba(c.color)
+    attrs = (f'contype="1" conaffinity="2" group="{GROUP_STRUCTURE}" rgba="{rgba}"'
+             ' friction="1 0.01 0.001"')
+    parts = [
+        f'<geom name="stand" type="box" pos="{cx:.4f} {cy:.4f} {(f - t) / 2:.4f}"'
+        f' size="{hx + t:.4f} {hy + t:.4f} {(f - t) / 2:.4f}" contype="1" conaffinity="2"'
+        f' group="{GROUP_STRUCTURE}" rgba="0.35 0.3 0.25 1"/>',
+        f'<geom name="crate_floor" type="box" pos="{cx:.4f} {cy:.4f} {f - t / 2:.4f}"'
+        f' size="{hx + t:.4f} {hy + t:.4f} {t / 2:.4f}" {attrs}/>',
+        f'<geom name="crate_wall_px" type="box" pos="{cx + hx + t / 2:.4f} {cy:.4f}'
+        f' {f + h / 2:.4f}\"'
+        f' size="{t / 2:.4f} {hy + t:.4f} {h / 2:.4f}" {attrs}/>',
+        f'<geom name="crate_wall_nx" type="box" pos="{cx - hx - t / 2:.4f} {cy:.4f}'
+        f' {f + h / 2:.4f}\"'
+        f' size="{t / 2:.4f} {hy + t:.4f} {h / 2:.4f}" {attrs}/>',
+        f'<geom name="crate_wall_py" type="box" pos="{cx:.4f} {cy + hy + t / 2:.4f}'
+        f' {f + h / 2:.4f}\"'
+        f' size="{hx:.4f} {t / 2:.4f} {h / 2:.4f}" {attrs}/>',
+        f'<geom name="crate_wall_ny" type="box" pos="{cx:.4f} {cy - hy - t / 2:.4f}'
+        f' {f + h / 2:.4f}\"'
+        f' size="{hx:.4f} {t / 2:.4f} {h / 2:.4f}" {attrs}/>',
+    ]
+    return "\n    ".join(parts)
+
+
+def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
+    """The full MJCF of ``spec`` with the robot; ``offscreen`` is the largest render size."""
+    robot = farming_robot_mjcf()
+    light = spec.lighting
+    world: list[str] = []
+    world.append(
+        f'<geom name="ground" type="plane" size="6 6 0.1" material="ground" contype="1"'
+        f' conaffinity="2" group="{GROUP_STRUCTURE}" friction="1 0.01 0.001"/>'
+    )
+    world.append(
+        f'<light name="sun" directional="true" castshadow="false" pos="0 0 5"'
+        f' dir="{_v(light.sun_direction)}" diffuse="{_v([light.sun_diffuse] * 3)}"'
+        f' specular="0.05 0.05 0.05" ambient="{_v([light.ambient] * 3)}"/>'
+    )
+    for k, post in enumerate(spec.posts):
+        world.append(
+            f'<geom name="post{k}" type="cylinder" pos="{post.position[0]:.4f}'
+            f' {post.position[1]:.4f} {post.height / 2:.4f}" size="{post.radius:.4f}'
+            f' {post.height / 2:.4f}" rgba="0.45 0.33 0.2 1" contype="1" conaffinity="2"'
+            f' group="{GROUP_STRUCTURE}"/>'
+        )
+    for k, (a, b, r) in enumerate(spec.wires):
+        world.append(
+            f'<geom name="wire{k}" type="capsule" fromto="{_v(a)} {_v(b)}" size="{r:.4f}"'
+            f' rgba="0.6 0.6 0.62 1" contype="0" conaffinity="0" group="{GROUP_CANE}"/>'
+        )
+    for k, cane in enumerate(spec.canes):
+        world.append(
+            f'<geom name="cane{k}" type="capsule" fromto="{_v(cane.start)} {_v(cane.end)}"'
+            f' size="{cane.radius:.4f}" rgba="{_rgba(cane.color)}" contype="0" conaffinity="0"'
+            f' group="{GROUP_CANE}"/>'
+        )
+    for k, leaf in enumerate(spec.leaves):
+        world.append(
+            f'<geom name="leaf{k}" type="ellipsoid" pos="{_v(leaf.center)}"'
+            f' quat="{_v(leaf.quat)}" size="{_v(leaf.radii)}" rgba="{_rgba(leaf.color)}"'
+            f' contype="0" conaffinity="0" group="{GROUP_LEAF}"/>'
+        )
+    world.append(_crate_xml(spec))
+    world.append(robot.body)
+    for b in spec.bunches:
+        world.append(_bunch_xml(b))
+
+    equalities = [robot.equalities]
+    for b in spec.bunches:
+        seg = b.peduncle_length / PEDUNCLE_SEGMENTS
+        equalities.append(
+            f'<connect name="{b.name}_stem" body1="{b.name}_ped0" body2="world"'
+            f' anchor="0 0 {seg:.6g}" solref="0.004 1"/>'
+        )
+        for arm in ARMS:
+            for j in range(PEDUNCLE_SEGMENTS):
+                equalities.append(
+                    f'<weld name="{arm}_grasp_{b.name}_ped{j}" body1="{arm}_gripper"'
+                    f' body2="{b.name}_ped{j}" active="false" solref="0.004 1"/>'
+                )
+            equalities.append(
+                f'<weld name="{arm}_grasp_{b.name}" body1="{arm}_gripper" body2="{b.name}"'
+                f' active="false" solref="0.004 1"/>'
+            )
+
+    w, h = offscreen
+    g = light.ground_color
+    return f"""<mujoco model="vineyard_{spec.scenario.value}_{spec.seed}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast" cone="pyramidal" solver="PGS">
+    <flag sleep="enable" autoreset="disable"/>
+  </option>
+  <size memory="64M"/>
+  <statistic extent="2.0" center="0.5 0 1.0"/>
+  <visual>
+    <global offwidth="{w}" offheight="{h}"/>
+    <quality offsamples="0" numslices="12" numstacks="6" shadowsize="0"/>
+    <map znear="0.005" zfar="10"/>
+    <headlight ambient="0 0 0" diffuse="{_v([light.headlight] * 3)}" specular="0 0 0"/>
+  </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="{_v(light.sky_top)}"
+             rgb2="{_v(light.sky_bottom)}" width="64" height="64"/>
+    <texture name="ground" type="2d" builtin="checker" rgb1="{_v(g)}" rgb2="{_v(g * 0.88)}"
+             width="64" height="64"/>
+    <material name="ground" texture="ground" texrepeat="24 24" reflectance="0"/>
+  </asset>
+  <default>{robot.defaults}</default>
+  <worldbody>
+    {chr(10).join("    " + line for line in world)}
+  </worldbody>
+  <actuator>{robot.actuators}</actuator>
+  <sensor>{robot.sensors}</sensor>
+  <equality>
+    {chr(10).join("    " + e for e in equalities)}
+  </equality>
+</mujoco>"""

@@ -1,0 +1,647 @@
+"""The vineyard world: a MuJoCo simulation of the grape row, the robot and the operator.
+
+``VineyardSim.reset(scenario, seed)`` builds the scene, ``step(command)`` advances it by one
+control tick (dt = 2 ms, one physics step), ``render(camera)`` gives an RGB-D frame with its
+intrinsics and pose. Nothing succeeds by fiat:
+
+- the gripper holds a bunch only if, when its fingers have closed, the peduncle (or the top
+  of the rachis) lies between them: within ``grasp_tolerance`` (1.5 cm) of the fingers'
+  mid-line (the TCP frame's x axis from 5 cm behind the TCP to 0.5 cm in front); then the
+  gripper is welded to the nearest peduncle segment (or the bunch) with the current relative
+  pose;
+- the scissors free a bunch only if, when they have closed, the ``{arm}_blade`` site is within
+  ``cut_tolerance`` (1.5 cm) of the peduncle's surface; then the peduncle's ``connect`` to the
+  cane is removed and the bunch (with its peduncle) is free: held, it hangs from the gripper,
+  otherwise it falls;
+- opening the gripper releases what it holds; a free bunch that comes to rest inside the crate
+  is counted as harvested (event ``harvested``), one that comes to rest elsewhere is
+  ``dropped``.
+
+Determinism: all randomness (scene, sensor noise, depth noise, operator tremor) comes from
+Generators seeded from (scenario, seed); the same calls give bit-identical states and images
+on one machine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vendemmia.camera import RgbdFrame
+from vendemmia.errors import InputError, SimulationError
+from vendemmia.robot.farming_robot import ARMS, JOINT_NAMES, farming_robot_description
+from vendemmia.validation import FloatArray, as_vector
+from vendemmia.world import mjcf
+from vendemmia.world.cameras import CameraRenderer
+from vendemmia.world.depth_noise import DepthNoiseModel
+from vendemmia.world.ground_truth import GroundTruth, extract_ground_truth, peduncle_points
+from vendemmia.world.operator import OperatorConfig, SimulatedOperator
+from vendemmia.world.scenario import (
+    CUT_BELOW_CANE,
+    Scenario,
+    SceneSpec,
+    generate_scene,
+    scenario_rng,
+)
+from vendemmia.world.state import (
+    CUT_FAILED,
+    CUT_OK,
+    DROPPED,
+    GRASP_FAILED,
+    GRASP_OK,
+    HARVESTED,
+    N_JOINTS,
+    OPERATOR,
+    RELEASED,
+    Event,
+    RobotCommand,
+    WorldState,
+    WristReading,
+)
+from vendemmia.world.wrist_sensor import WristSensorConfig, WristSensors
+
+CAMERAS = ("head_camera", "left_wrist_camera", "right_wrist_camera")
+GRIPPER_CLOSED = 0.028
+SCISSORS_CLOSED = 0.6
+# Segmentation classes.
+SEG_BACKGROUND = 0
+SEG_BUNCH = 1
+SEG_PEDUNCLE = 2
+SEG_LEAF = 3
+SEG_CANE = 4
+SEG_STRUCTURE = 5
+SEG_ROBOT = 6
+SEG_CONTAINER = 7
+SEG_GROUND = 8
+SEG_CLASS_NAMES = ("background", "bunch", "peduncle", "leaf", "cane", "structure", "robot",
+                   "container", "ground")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Settings of the world.
+
+    Attributes:
+        wrist_sensor: bias and noise of the F/T sensors (noise on by default).
+        depth_noise: the depth camera's noise model.
+        operator: the simulated operator's parameters.
+        grasp_tolerance: m, peduncle to the fingers' mid-line for a grasp to hold.
+        cut_tolerance: m, blade site to the peduncle's surface for a cut to free the bunch.
+        settle_speed: m/s below which a free bunch counts as at rest; ``settle_time`` s.
+    """
+
+    wrist_sensor: WristSensorConfig = field(default_factory=WristSensorConfig)
+    depth_noise: DepthNoiseModel = field(default_factory=DepthNoiseModel)
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
+    grasp_tolerance: float = 0.015
+    cut_tolerance: float = 0.015
+    settle_speed: float = 0.05
+    settle_time: float = 0.3
+
+
+@dataclass(frozen=True)
+class SegmentationFrame:
+    """Ground-truth segmentation of a camera view (evaluation only).
+
+    Attributes:
+        geom: (H, W) int32 MuJoCo geom id per pixel, −1 = background.
+        category: (H, W) uint8 class per pixel (``SEG_CLASS_NAMES``).
+        instance: (H, W) int32 bunch index for bunch and peduncle pixels, −1 elsewhere.
+        name: camera name.
+    """
+
+    geom: NDArray[np.int32]
+    category: NDArray[np.uint8]
+    instance: NDArray[np.int32]
+    name: str
+
+    def mask(self, category: int, instance: int | None = None) -> NDArray[np.bool_]:
+        """Pixels of a class (and bunch index, if given)."""
+        m = self.category == category
+        if instance is not None:
+            m &= self.instance == instance
+        return m
+
+
+def _segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def _segments_distance(a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray
+                       ) -> float:
+    """Smallest distance between segments [a0, a1] and [b0, b1] (sampled, exact enough)."""
+    best = min(_segment_distance(a0, b0, b1), _segment_distance(a1, b0, b1),
+               _segment_distance(b0, a0, a1), _segment_distance(b1, a0, a1))
+    d1 = a1 - a0
+    d2 = b1 - b0
+    r = a0 - b0
+    a = d1 @ d1
+    e = d2 @ d2
+    f = d2 @ r
+    c = d1 @ r
+    b = d1 @ d2
+    denom = a * e - b * b
+    if denom > 1e-12:
+        s = float(np.clip((b * f - c * e) / denom, 0.0, 1.0))
+        t = float(np.clip((b * s + f) / e, 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(a0 + s * d1 - (b0 + t * d2))))
+    return best
+
+
+class VineyardSim:
+    """The simulated vineyard world (see module docstring)."""
+
+    dt = 0.002
+
+    def __init__(self, config: WorldConfig | None = None,
+                 scenario: Scenario | str = "visible", seed: int = 0) -> None:
+        self.config = config or WorldConfig()
+        self._renderer: CameraRenderer | None = None
+        self.reset(scenario, seed)
+
+    # ------------------------------------------------------------------------------ setup
+
+    def reset(self, scenario: Scenario | str, seed: int,
+              q0: ArrayLike | None = None) -> WorldState:
+        """Build the scene of ``scenario`` for ``seed``; the robot at its nominal posture
+        (or at ``q0``, (21,)), everything at rest. Returns the initial state."""
+        spec = generate_scene(scenario, seed)
+        self._build(spec)
+        if q0 is not None:
+            self.set_joint_positions(q0)
+        return self._state()
+
+    def _build(self, spec: SceneSpec) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.spec = spec
+        self.model = mujoco.MjModel.from_xml_string(mjcf.scene_xml(spec))
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetData(self.model, self.data)
+        m = self.model
+        master = scenario_rng(spec.scenario, spec.seed)
+        seeds = master.integers(0, 2**63 - 1, 4)
+        self._sensor_rng = np.random.default_rng(int(seeds[0]))
+        self._depth_rng = np.random.default_rng(int(seeds[1]))
+        self._operator_rng = np.random.default_rng(int(seeds[2]))
+        self._joint_ids = np.array([m.joint(n).id for n in JOINT_NAMES])
+        self._qadr = m.jnt_qposadr[self._joint_ids]
+        self._dadr = m.jnt_dofadr[self._joint_ids]
+        self._act_ids = np.array([m.actuator(n).id for n in JOINT_NAMES])
+        self._gripper_act = {a: m.actuator(f"{a}_gripper").id for a in ARMS}
+        self._scissors_act = {a: m.actuator(f"{a}_scissors").id for a in ARMS}
+        self._finger_q = {a: m.jnt_qposadr[m.joint(f"{a}_finger_a").id] for a in ARMS}
+        self._scissors_q = {a: m.jnt_qposadr[m.joint(f"{a}_scissors").id] for a in ARMS}
+        self._tcp = {a: m.site(f"{a}_tcp").id for a in ARMS}
+        self._blade = {a: m.site(f"{a}_blade").id for a in ARMS}
+        self._gripper_body = {a: m.body(f"{a}_gripper").id for a in ARMS}
+        self._stem_eq = [m.equality(f"{b.name}_stem").id for b in spec.bunches]
+        self._bunch_body = [m.body(b.name).id for b in spec.bunches]
+        self._sensors = WristSensors(m, self.data, ARMS, self.config.wrist_sensor)
+
+        # Robot at its nominal posture.
+        posture = farming_robot_description().nominal_posture
+        for name, value in posture.items():
+            self.data.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+        mujoco.mj_forward(m, self.data)
+
+        self._attached = [True] * len(spec.bunches)
+        self._held: dict[str, int | None] = {a: None for a in ARMS}
+        self._held_eq: dict[str, int | None] = {a: None for a in ARMS}
+        self._harvested: set[int] = set()
+        self._dropped: set[int] = set()
+        self._rest_since: dict[int, float] = {}
+        self._events: list[Event] = []
+        self._events_tuple: tuple[Event, ...] = ()
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+        self._xfrc = self.data.xfrc_applied
+        self._gripper_cmd = {a: False for a in ARMS}
+        self._scissors_cmd = {a: False for a in ARMS}
+        self._grasp_pending = {a: False for a in ARMS}
+        self._cut_pending = {a: False for a in ARMS}
+        self._pushes: list[tuple[int, FloatArray, FloatArray | None]] = []
+        self._wake: set[int] = set()
+        self._xfrc_dirty = True
+        self.operator = SimulatedOperator(
+            m, self.config.operator, self._operator_rng, spec.operator_present,
+            cut_point_of=self._cut_point, choose_bunch=self._nearest_attached_bunch,
+        )
+        self._operator_state = self.operator.status.state
+        self._geom_class, self._geom_bunch = self._classify_geoms()
+
+    def _classify_geoms(self) -> tuple[NDArray[np.uint8], NDArray[np.int32]]:
+        m = self.model
+        cls = np.zeros(m.ngeom + 1, dtype=np.uint8)  # last entry: background (−1)
+        inst = np.full(m.ngeom + 1, -1, dtype=np.int32)
+        for g in range(m.ngeom):
+            name = m.geom(g).name
+            group = int(m.geom_group[g])
+            if name.startswith("bunch"):
+                idx = int(name[5:].split("_", 1)[0])
+                inst[g] = idx
+                cls[g] = SEG_PEDUNCLE if "_ped" in name else SEG_BUNCH
+            elif name.startswith("leaf"):
+                cls[g] = SEG_LEAF
+            elif name.startswith(("cane", "wire")):
+                cls[g] = SEG_CANE
+            elif name.startswith("post"):
+                cls[g] = SEG_STRUCTURE
+            elif name.startswith(("crate", "stand")):
+                cls[g] = SEG_CONTAINER
+            elif name == "ground":
+                cls[g] = SEG_GROUND
+            elif group == mjcf.GROUP_ROBOT:
+                cls[g] = SEG_ROBOT
+            else:
+                cls[g] = SEG_STRUCTURE
+        return cls, inst
+
+    def set_joint_positions(self, q: ArrayLike) -> None:
+        """Place the robot at ``q`` (21,) at rest (for setting up tests and scenes only)."""
+        qq = as_vector("q", q, N_JOINTS)
+        self.data.qpos[self._qadr] = qq
+        self.data.qvel[self._dadr] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------------------ stepping
+
+    @property
+    def time(self) -> float:
+        """Simulation time (s)."""
+        return float(self.data.time)
+
+    def push(self, arm: str, force: ArrayLike, point: ArrayLike | None = None) -> None:
+        """Apply a constant world-frame ``force`` (N) to ``arm``'s gripper at world ``point``
+        (default: the TCP) on every step until :meth:`clear_pushes` (tests, disturbances)."""
+        if arm not in ARMS:
+            raise InputError("arm", f"expected one of {ARMS}, got {arm!r}")
+        f = as_vector("force", force, 3)
+        p = None if point is None else as_vector("point", point, 3)
+        self._pushes.append((self._gripper_body[arm], f, p))
+
+    def clear_pushes(self) -> None:
+        """Remove every push."""
+        self._pushes.clear()
+
+    def request_help(self, arm: str, bunch: int | None = None) -> bool:
+        """Ask the operator to help ``arm`` (False if the operator is absent or busy)."""
+        ok = self.operator.request_help(arm, self.time, bunch)
+        self._events.append(Event(self.time, OPERATOR,
+                                  f"help requested for {arm}: {'coming' if ok else 'no answer'}",
+                                  arm=arm, bunch=bunch))
+        return ok
+
+    def step(self, command: RobotCommand) -> WorldState:
+        """Apply ``command`` for one tick (one physics step of 2 ms) and return the state."""
+        if not isinstance(command, RobotCommand):
+            raise InputError("command", f"expected a RobotCommand, got {type(command).__name__}")
+        m, d = self.model, self.data
+        ctrl = self._ctrl
+        ctrl[self._act_ids] = command.joint_velocities
+        for arm in ARMS:
+            close_g = command.gripper_closed[arm]
+            if close_g and not self._gripper_cmd[arm]:
+                self._grasp_pending[arm] = True
+            if not close_g and self._gripper_cmd[arm]:
+                self._grasp_pending[arm] = False
+                self._release(arm)
+            self._gripper_cmd[arm] = close_g
+            ctrl[self._gripper_act[arm]] = GRIPPER_CLOSED if close_g else 0.0
+            close_s = command.scissors_closed[arm]
+            if close_s and not self._scissors_cmd[arm]:
+                self._cut_pending[arm] = True
+            if not close_s:
+                self._cut_pending[arm] = False
+            self._scissors_cmd[arm] = close_s
+            ctrl[self._scissors_act[arm]] = SCISSORS_CLOSED if close_s else 0.0
+
+        xfrc = self._xfrc
+        if self._xfrc_dirty or self._pushes:
+            xfrc[:] = 0.0
+            self._xfrc_dirty = False
+        for body in self._wake:  # a negligible force wakes a sleeping bunch
+            xfrc[body, 2] = 1e-9
+            self._xfrc_dirty = True
+        self._wake.clear()
+        for body, force, point in self._pushes:
+            p = d.site_xpos[self._tcp[self._arm_of_body(body)]] if point is None else point
+            xfrc[body, :3] += force
+            xfrc[body, 3:] += np.cross(p - d.xipos[body], force)
+        if self.operator.apply(d):
+            self._xfrc_dirty = True
+        mujoco.mj_step(m, d)
+        if not (np.isfinite(self._qpos.sum()) and np.isfinite(self._qvel.sum())):
+            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN in the state)")
+        self._after_step()
+        return self._state()
+
+    def _arm_of_body(self, body: int) -> str:
+        for arm, b in self._gripper_body.items():
+            if b == body:
+                return arm
+        raise InputError("arm", "not a gripper body")
+
+    def _after_step(self) -> None:
+        d = self.data
+        for arm in ARMS:
+            if self._grasp_pending[arm] and d.qpos[self._finger_q[arm]] >= 0.9 * GRIPPER_CLOSED:
+                self._grasp_pending[arm] = False
+                self._try_grasp(arm)
+            if self._cut_pending[arm] and d.qpos[self._scissors_q[arm]] >= 0.9 * SCISSORS_CLOSED:
+                self._cut_pending[arm] = False
+                self._try_cut(arm)
+        state = self.operator.status.state
+        if state != self._operator_state:
+            self._events.append(Event(self.time, OPERATOR, f"operator {state}",
+                                      arm=self.operator.status.arm,
+                                      bunch=self.operator.status.bunch))
+            self._operator_state = state
+        self._check_free_bunches()
+
+    # ------------------------------------------------------------------------------ grasp/cut
+
+    def _tool_segment(self, arm: str) -> tuple[FloatArray, FloatArray]:
+        site = self._tcp[arm]
+        p = self.data.site_xpos[site]
+        x = self.data.site_xmat[site].reshape(3, 3)[:, 0]
+        return p - 0.05 * x, p + 0.005 * x
+
+    def _stem_segments(self, index: int) -> list[tuple[FloatArray, FloatArray, float, str]]:
+        """Peduncle segments and the rachis top of bunch ``index``: (a, b, radius, what)."""
+        b = self.spec.bunches[index]
+        pts = peduncle_points(self.model, self.data, b.name)
+        out = [(pts[j], pts[j + 1], b.peduncle_radius, f"ped{j}") for j in range(3)]
+        body = self._bunch_body[index]
+        top = self.data.xpos[body]
+        down = -self.data.xmat[body].reshape(3, 3)[:, 2]
+        out.append((top, top + 0.03 * down, 0.004, "rachis"))
+        return out
+
+    def _try_grasp(self, arm: str) -> None:
+        if self._held[arm] is not None:
+            return
+        a0, a1 = self._tool_segment(arm)
+        best = (np.inf, -1, "")
+        for i in range(len(self.spec.bunches)):
+            if i in self._held.values() or i in self._harvested:
+                continue
+            for p, q, r, what in self._stem_segments(i):
+                dist = _segments_distance(a0, a1, p, q) - r
+                if dist < best[0]:
+                    best = (dist, i, what)
+        dist, index, what = best
+        if index >= 0 and dist <= self.config.grasp_tolerance:
+            name = self.spec.bunches[index].name
+            eq_name = f"{arm}_grasp_{name}" if what == "rachis" else f"{arm}_grasp_{name}_{what}"
+            body2 = self._bunch_body[index] if what == "rachis" else self.model.body(
+                f"{name}_{what}").id
+            eq = self.model.equality(eq_name).id
+            self._activate_weld(eq, self._gripper_body[arm], body2)
+            self._held[arm] = index
+            self._held_eq[arm] = eq
+            self._wake.add(self._bunch_body[index])
+            self._rest_since.pop(index, None)
+            self._events.append(Event(self.time, GRASP_OK,
+                                      f"{arm} holds {name} by {what} (gap {dist * 100:.1f} cm)",
+                                      arm=arm, bunch=index))
+        else:
+            where = f"nearest stem {dist * 100:.1f} cm away" if index >= 0 else "no bunch"
+            self._events.append(Event(self.time, GRASP_FAILED, f"{arm} closed on nothing "
+                                      f"({where})", arm=arm,
+                                      bunch=index if index >= 0 else None))
+
+    def _activate_weld(self, eq: int, body1: int, body2: int) -> None:
+        """Activate weld ``eq`` holding body2 where it is now relative to body1."""
+        d = self.data
+        p1, r1 = d.xpos[body1], d.xmat[body1].reshape(3, 3)
+        p2, r2 = d.xpos[body2], d.xmat[body2].reshape(3, 3)
+        # eq_data: anchor (3, in body2's frame), relpose: body1 in body2's frame? MuJoCo's weld
+        # uses (pos, quat) of body2 relative to body1 ... measured: the frame of body1 as
+        # seen from body2 makes the constraint violation zero (checked in the tests).
+        rel_pos = r1.T @ (p2 - p1)
+        rel_rot = r1.T @ r2
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rel_rot.ravel())
+        self.model.eq_data[eq, 0:3] = 0.0
+        self.model.eq_data[eq, 3:6] = rel_pos
+        self.model.eq_data[eq, 6:10] = quat
+        self.model.eq_data[eq, 10] = 1.0
+        d.eq_active[eq] = 1
+
+    def _release(self, arm: str) -> None:
+        index = self._held[arm]
+        if index is None:
+            return
+        eq = self._held_eq[arm]
+        if eq is not None:
+            self.data.eq_active[eq] = 0
+        self._held[arm] = None
+        self._held_eq[arm] = None
+        self._wake.add(self._bunch_body[index])
+        self._events.append(Event(self.time, RELEASED,
+                                  f"{arm} released {self.spec.bunches[index].name}",
+                                  arm=arm, bunch=index))
+
+    def _try_cut(self, arm: str) -> None:
+        blade = self.data.site_xpos[self._blade[arm]]
+        best = (np.inf, -1)
+        for i, attached in enumerate(self._attached):
+            if not attached:
+                continue
+            for p, q, r, what in self._stem_segments(i):
+                if what == "rachis":
+                    continue
+                dist = _segment_distance(blade, p, q) - r
+                if dist < best[0]:
+                    best = (dist, i)
+        dist, index = best
+        if index >= 0 and dist <= self.config.cut_tolerance:
+            self.data.eq_active[self._stem_eq[index]] = 0
+            self._attached[index] = False
+            self._wake.add(self._bunch_body[index])
+            self._events.append(Event(self.time, CUT_OK,
+                                      f"{arm} cut {self.spec.bunches[index].name} "
+                                      f"(blade {dist * 100:.1f} cm from the peduncle)",
+                                      arm=arm, bunch=index))
+        else:
+            where = f"nearest peduncle {dist * 100:.1f} cm away" if index >= 0 else "none"
+            self._events.append(Event(self.time, CUT_FAILED, f"{arm} cut air ({where})",
+                                      arm=arm, bunch=index if index >= 0 else None))
+
+    def _check_free_bunches(self) -> None:
+        d = self.data
+        held = set(v for v in self._held.values() if v is not None)
+        for i, attached in enumerate(self._attached):
+            if attached or i in held or i in self._harvested or i in self._dropped:
+                continue
+            body = self._bunch_body[i]
+            adr = self.model.body_dofadr[body]  # the free joint: linear velocity first
+            speed = float(np.linalg.norm(d.qvel[adr:adr + 3]))
+            if speed > self.config.settle_speed:
+                self._rest_since.pop(i, None)
+                continue
+            since = self._rest_since.setdefault(i, self.time)
+            if self.time - since < self.config.settle_time:
+                continue
+            center = d.xpos[body]
+            name = self.spec.bunches[i].name
+            if self.spec.container.contains(center):
+                self._harvested.add(i)
+                self._events.append(Event(self.time, HARVESTED, f"{name} is in the crate",
+                                          bunch=i))
+            else:
+                self._dropped.add(i)
+                self._events.append(Event(self.time, DROPPED,
+                                          f"{name} came to rest outside the crate at "
+                                          f"{np.round(center, 2).tolist()}", bunch=i))
+
+    # ------------------------------------------------------------------------------ state
+
+    def _state(self) -> WorldState:
+        d = self.data
+        qpos = self._qpos
+        wrist = {arm: WristReading(f, t, pose)
+                 for arm, (f, t, pose) in self._sensors.read_all(self._sensor_rng).items()}
+        if len(self._events) != len(self._events_tuple):
+            self._events_tuple = tuple(self._events)
+        return WorldState(
+            time=float(d.time),
+            q=qpos[self._qadr],
+            qdot=self._qvel[self._dadr],
+            wrist=wrist,
+            gripper={a: float(qpos[self._finger_q[a]]) / GRIPPER_CLOSED for a in ARMS},
+            scissors={a: float(qpos[self._scissors_q[a]]) / SCISSORS_CLOSED for a in ARMS},
+            held=dict(self._held),
+            harvested=tuple(sorted(self._harvested)),
+            events=self._events_tuple,
+        )
+
+    @property
+    def events(self) -> tuple[Event, ...]:
+        """Every event so far."""
+        return tuple(self._events)
+
+    def state(self) -> WorldState:
+        """The current state (a fresh sensor sample)."""
+        return self._state()
+
+    # ------------------------------------------------------------------------------ truth
+
+    def _cut_point(self, index: int) -> FloatArray:
+        pts = peduncle_points(self.model, self.data, self.spec.bunches[index].name)
+        direction = pts[1] - pts[0]
+        direction /= max(float(np.linalg.norm(direction)), 1e-12)
+        return pts[0] + CUT_BELOW_CANE * direction
+
+    def _nearest_attached_bunch(self, arm: str, point: FloatArray) -> int | None:
+        best, index = np.inf, None
+        for i, attached in enumerate(self._attached):
+            if not attached:
+                continue
+            dist = float(np.linalg.norm(self._cut_point(i) - point))
+            if dist < best:
+                best, index = dist, i
+        return index
+
+    def ground_truth(self) -> GroundTruth:
+        """The true state of every bunch (for evaluation only)."""
+        return extract_ground_truth(self.spec, self.model, self.data, self._attached,
+                                    self._held, self._harvested)
+
+    # ------------------------------------------------------------------------------ cameras
+
+    def _get_renderer(self) -> CameraRenderer:
+        if self._renderer is None:
+            self._renderer = CameraRenderer(self.model)
+        return self._renderer
+
+    @staticmethod
+    def _check_size(width: int, height: int) -> tuple[int, int]:
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise InputError(name, f"must be a positive integer, got {value!r}")
+        if width > 640 or height > 480:
+            raise InputError("width", f"at most 640x480, got {width}x{height}")
+        return int(width), int(height)
+
+    def render(self, camera: str, width: int = 640, height: int = 480,
+               noise: bool = True) -> RgbdFrame:
+        """An RGB-D frame of ``camera`` (``CAMERAS``) with intrinsics and world pose.
+
+        ``noise=True`` applies the D435-like depth model (seeded); ``noise=False`` gives the
+        clean metric z-depth (0 only where nothing is seen).
+        """
+        width, height = self._check_size(width, height)
+        renderer = self._get_renderer()
+        cam = renderer.camera_id(camera)
+        rgb, depth = renderer.render_rgbd(self.data, camera, width, height)
+        if noise:
+            depth = self.config.depth_noise.apply(depth, self._depth_rng)
+        return RgbdFrame(
+            rgb=rgb,
+            depth=depth,
+            intrinsics=renderer.intrinsics(camera, width, height),
+            camera_to_world=renderer.camera_to_world(self.data, cam),
+            name=camera,
+            time=self.time,
+        )
+
+    def render_segmentation(self, camera: str, width: int = 640, height: int = 480,
+                            only: str | None = None) -> SegmentationFrame:
+        """Ground-truth segmentation of ``camera`` (evaluation only).
+
+        ``only="peduncle"`` draws the peduncles alone (nothing occludes them): comparing its
+        pixel count with the full render measures occlusion.
+        """
+        width, height = self._check_size(width, height)
+        groups = None
+        if only is not None:
+            if only != "peduncle":
+                raise InputError("only", f"expected None or 'peduncle', got {only!r}")
+            groups = (mjcf.GROUP_PEDUNCLE,)
+        geom = self._get_renderer().render_segmentation(self.data, camera, width, height,
+                                                        groups)
+        return SegmentationFrame(geom=geom, category=self._geom_class[geom],
+                                 instance=self._geom_bunch[geom], name=camera)
+
+    def close(self) -> None:
+        """Free the rendering contexts."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> VineyardSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def peduncle_visibility(sim: VineyardSim, camera: str, bunch: int, width: int = 320,
+                        height: int = 240) -> tuple[float, int]:
+    """Fraction of bunch ``bunch``'s peduncle pixels visible from ``camera``, and the count of
+    its pixels with nothing in front (0 pixels: out of view, fraction 0)."""
+    full = sim.render_segmentation(camera, width, height)
+    alone = sim.render_segmentation(camera, width, height, only="peduncle")
+    total = int(alone.mask(SEG_PEDUNCLE, bunch).sum())
+    if total == 0:
+        return 0.0, 0
+    seen = int(full.mask(SEG_PEDUNCLE, bunch).sum())
+    return seen / total, total
+
+
+def command(velocities: ArrayLike | None = None, *, grippers: Mapping[str, bool] | None = None,
+            scissors: Mapping[str, bool] | None = None) -> RobotCommand:
+    """Shorthand for a RobotCommand."""
+    v = np.zeros(N_JOINTS) if velocities is None else as_vector("joint_velocities",
+                                                                velocities, N_JOINTS)
+    return RobotCommand(v, dict(grippers or {}), dict(scissors or {}))

@@ -1,0 +1,121 @@
+"""The wrist force/torque sensors, read as a real 6-axis sensor would give them.
+
+Sign convention (measured on MuJoCo 4.0.1 and tested): the reading is the wrench that the
+**arm (the sensor's parent side) exerts on the gripper (the tool side, everything beyond the
+``{arm}_ft`` site)**, expressed in the sensor frame (the ``{arm}_ft`` site's axes), the torque
+taken about the sensor origin (the site). Its parts:
+
+- the gripper's own weight: at rest the arm holds the gripper up, so the force reads
+  +m·g *upwards* (in the sensor frame), m = 0.8 kg → 7.85 N; gravity compensation of the
+  arm's joints does not change this (it acts on the joints, not across the sensor);
+- anything pushing the gripper: an external force f applied at a point p on the gripper
+  (operator's hand, a held bunch's weight through the grasp) reads, at rest, as −f with
+  torque −(p − o) × f, o the sensor origin.
+
+So at rest: ``reading = −(f_ext + m g)`` (force) and ``−((p − o) × f_ext + (c − o) × m g)``
+(torque, c the gripper's centre of mass), rotated into the sensor frame. In the paper's
+notation the wrench the robot exerts on the environment is h = −f_ext, so
+``h = R · reading − gripper_weight_wrench(...)`` (rotate the reading to the world, subtract
+the weight-holding share +m g; the torque likewise, about the sensor origin).
+
+On top of the physics a configurable constant bias and white Gaussian noise (per sample,
+500 Hz) are added, like a real sensor's offset and noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from vendemmia.errors import InputError
+from vendemmia.validation import FloatArray, as_vector
+
+
+def _zero3() -> FloatArray:
+    return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class WristSensorConfig:
+    """Bias and noise of the simulated F/T sensors (the same for both wrists).
+
+    Attributes:
+        force_bias, torque_bias: (3,) constant offsets in the sensor frame (N, N·m).
+        force_noise, torque_noise: standard deviations of white noise per sample (N, N·m).
+        noise: add the noise at all (False: exact readings plus bias).
+    """
+
+    force_bias: FloatArray = field(default_factory=_zero3)
+    torque_bias: FloatArray = field(default_factory=_zero3)
+    force_noise: float = 0.15
+    torque_noise: float = 0.008
+    noise: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "force_bias", as_vector("force_bias", self.force_bias, 3))
+        object.__setattr__(self, "torque_bias", as_vector("torque_bias", self.torque_bias, 3))
+        for name in ("force_noise", "torque_noise"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value) or value < 0.0:
+                raise InputError(name, f"must be finite and >= 0, got {value!r}")
+
+    @classmethod
+    def exact(cls) -> WristSensorConfig:
+        """No bias, no noise: the physics' wrench."""
+        return cls(noise=False)
+
+
+class WristSensors:
+    """Reads both wrist sensors of one ``(model, data)`` pair (views bound once: fast)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arms: tuple[str, ...],
+                 config: WristSensorConfig) -> None:
+        self.config = config
+        self.arms = arms
+        self._data = data
+        idx = []
+        sites = []
+        for arm in arms:
+            fa = int(model.sensor(f"{arm}_wrist_force").adr[0])
+            ta = int(model.sensor(f"{arm}_wrist_torque").adr[0])
+            idx.extend([*range(fa, fa + 3), *range(ta, ta + 3)])
+            sites.append(model.site(f"{arm}_ft").id)
+        self._idx = np.array(idx)
+        self._sites = np.array(sites)
+        self._bias = np.tile(np.concatenate([config.force_bias, config.torque_bias]), len(arms))
+        self._sigma = np.tile([config.force_noise] * 3 + [config.torque_noise] * 3, len(arms))
+
+    def read_all(self, rng: np.random.Generator | None
+                 ) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
+        """arm → (force, torque, sensor_to_world 4×4), one noise draw for all arms."""
+        d = self._data
+        wrench = d.sensordata[self._idx] + self._bias
+        if self.config.noise and rng is not None:
+            wrench += self._sigma * rng.standard_normal(wrench.size)
+        n = len(self.arms)
+        poses = np.zeros((n, 4, 4))
+        poses[:, :3, :3] = d.site_xmat[self._sites].reshape(n, 3, 3)
+        poses[:, :3, 3] = d.site_xpos[self._sites]
+        poses[:, 3, 3] = 1.0
+        return {
+            arm: (wrench[6 * k:6 * k + 3], wrench[6 * k + 3:6 * k + 6], poses[k])
+            for k, arm in enumerate(self.arms)
+        }
+
+
+def gripper_weight_wrench(model: mujoco.MjModel, data: mujoco.MjData, arm: str
+                          ) -> tuple[FloatArray, FloatArray]:
+    """World-frame (force, torque about the sensor) the arm spends holding the gripper still.
+
+    This is what the reading (rotated to the world) shows at rest with nothing touching the
+    gripper: +m g up, torque (c − o) × (+m g).
+    """
+    body = model.body(f"{arm}_gripper").id
+    mass = float(model.body_subtreemass[body])
+    g = -model.opt.gravity  # points up
+    origin = data.site(f"{arm}_ft").xpos
+    com = data.subtree_com[body]
+    force = mass * g
+    return force, np.cross(com - origin, force)

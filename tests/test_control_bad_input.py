@@ -1,0 +1,79 @@
+"""Bad input: errors that name the field at the API, a safe stop inside the tick."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vendemmia.control import ControllerConfig, ControlStatus, SharedController
+from vendemmia.errors import ConfigurationError, InputError
+from vendemmia.types import ArmMode, EndEffectorTarget
+
+
+@pytest.fixture()
+def controller(farming_model, farming_description):
+    ctrl = SharedController(farming_model, farming_description)
+    ctrl.reset(ctrl.kinematics.nominal_posture)
+    return ctrl
+
+
+@pytest.mark.parametrize(
+    ("field", "kwargs"),
+    [
+        ("q", {"q": np.full(21, np.nan)}),
+        ("q", {"q": np.zeros(20)}),
+        ("qdot", {"qdot": np.r_[np.zeros(20), np.inf]}),
+        ("wrenches", {"wrenches": np.full((2, 6), np.nan)}),
+        ("wrenches", {"wrenches": np.zeros(6)}),
+        ("gaze_target", {"gaze_target": [np.nan, 0, 1]}),
+    ],
+)
+def test_bad_reading_gives_zero_velocity_and_a_reason(controller, field, kwargs):
+    q = kwargs.pop("q", controller.kinematics.nominal_posture)
+    out = controller.tick(q, **kwargs)
+    assert out.status is ControlStatus.INPUT_REJECTED
+    assert out.reason.startswith(field)
+    assert np.array_equal(out.qdot, np.zeros(21))
+    with pytest.raises(InputError) as excinfo:
+        controller.tick(q, **kwargs, strict=True)
+    assert excinfo.value.field == field
+    # The next good tick works again.
+    assert controller.tick(controller.kinematics.nominal_posture).ok
+
+
+@pytest.mark.parametrize(
+    ("field", "kwargs"),
+    [
+        ("target.position", {"position": [np.nan, 0, 0], "orientation": [1, 0, 0, 0]}),
+        ("target.position", {"position": [0, 0], "orientation": [1, 0, 0, 0]}),
+        ("target.orientation", {"position": [0, 0, 0], "orientation": [0, 0, 0, 0]}),
+        ("target.orientation", {"position": [0, 0, 0], "orientation": [1, 0, np.inf, 0]}),
+        (
+            "target.linear_velocity",
+            {"position": [0, 0, 0], "orientation": [1, 0, 0, 0], "linear_velocity": [1, 2]},
+        ),
+    ],
+)
+def test_bad_target_raises_naming_the_field(field, kwargs):
+    with pytest.raises(InputError) as excinfo:
+        EndEffectorTarget(**kwargs)
+    assert excinfo.value.field == field
+
+
+def test_unknown_arm_and_bad_mode(controller):
+    q = controller.kinematics.nominal_posture
+    with pytest.raises(InputError, match="modes"):
+        controller.tick(q, modes={"middle": ArmMode.AUTONOMOUS})
+    with pytest.raises(InputError, match="modes"):
+        controller.tick(q, modes={"left": "autonomous"})
+    with pytest.raises(InputError, match="targets"):
+        controller.tick(q, targets={"left": (0, 0, 1)})
+    with pytest.raises(InputError, match="q"):
+        controller.reset(np.zeros(3))
+
+
+def test_configuration_is_validated():
+    with pytest.raises(ConfigurationError, match="cbf_gain"):
+        ControllerConfig(cbf_gain=600.0)
+    with pytest.raises(ConfigurationError, match="dt"):
+        ControllerConfig(dt=0.0)

@@ -1,0 +1,75 @@
+"""The D435-like depth noise model: statistics on flat targets match the configured model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vendemmia.errors import InputError
+from vendemmia.world.depth_noise import DepthNoiseModel
+from vendemmia.world.simulation import VineyardSim
+
+
+@pytest.mark.parametrize("z", [0.5, 1.0])
+def test_flat_target_noise_matches_model(z: float) -> None:
+    model = DepthNoiseModel()
+    clean = np.full((480, 640), z, dtype=np.float32)
+    noisy = model.apply(clean, np.random.default_rng(1))
+    valid = noisy > 0
+    err = noisy[valid] - z
+    expected = model.total_sigma(z)
+    assert abs(err.mean()) < 0.1 * expected
+    assert err.std() == pytest.approx(expected, rel=0.05)
+    assert model.sigma(z) == pytest.approx(z * z * 0.08 / (424 * 0.05))
+    # Invalid pixels on a flat target: only the random dropout.
+    assert 1.0 - valid.mean() == pytest.approx(model.dropout, abs=0.003)
+
+
+def test_range_edges_and_thin_structures() -> None:
+    model = DepthNoiseModel()
+    z = np.full((240, 320), 1.0, dtype=np.float32)
+    z[:, :20] = 0.1  # too near
+    z[:, -20:] = 3.5  # too far
+    z[100:140, 100:200] = 0.6  # a box in front: edges
+    z[20:80, 250:252] = 0.7  # a 2-px wide stick: thin
+    rng = np.random.default_rng(0)
+    out = model.apply(z, rng)
+    assert (out[:, :20] == 0).all() and (out[:, -20:] == 0).all()
+    interior = out[105:135, 105:195]
+    assert (interior > 0).mean() > 0.98
+    edge = np.concatenate([out[100, 105:195], out[139, 105:195]])
+    assert 0.3 < (edge == 0).mean() < 0.7
+    assert (out[20:80, 250:252] == 0).mean() > 0.5
+
+
+def test_noise_is_seeded() -> None:
+    model = DepthNoiseModel()
+    z = np.full((60, 80), 0.8, dtype=np.float32)
+    a = model.apply(z, np.random.default_rng(3))
+    b = model.apply(z, np.random.default_rng(3))
+    c = model.apply(z, np.random.default_rng(4))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_rendered_depth_noise_statistics() -> None:
+    sim = VineyardSim(scenario="visible", seed=0)
+    clean = sim.render("head_camera", 320, 240, noise=False).depth
+    model = sim.config.depth_noise
+    valid, edge, thin, _ = model.masks(clean)
+    errors = []
+    for _ in range(4):
+        noisy = sim.render("head_camera", 320, 240).depth
+        sel = valid & ~edge & ~thin & (noisy > 0) & (clean > 0.3) & (clean < 2.5)
+        errors.append((noisy[sel] - clean[sel]) / model.total_sigma(clean[sel]))
+    e = np.concatenate(errors)
+    assert e.size > 1000
+    assert e.std() == pytest.approx(1.0, rel=0.1)
+
+
+def test_model_validation() -> None:
+    with pytest.raises(InputError, match="baseline"):
+        DepthNoiseModel(baseline=0.0)
+    with pytest.raises(InputError, match="edge_drop"):
+        DepthNoiseModel(edge_drop=1.5)
+    with pytest.raises(InputError, match="depth"):
+        DepthNoiseModel().apply(np.zeros(5), np.random.default_rng(0))
