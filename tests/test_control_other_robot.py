@@ -71,7 +71,7 @@ def test_push_and_limits_on_a_single_arm(arm):
     z = tcp_positions(ctrl, qs, 0)[:, 2]
     assert all(o.ok for o in outs)
     assert z[-1] - z[0] == pytest.approx(10.0 / 800.0, rel=0.02)
-    assert [r.name for r in outs[-1].hqp.levels] == ["interaction", "posture"]
+    assert [r.name for r in outs[-1].hqp.levels] == ["interaction", "redundancy"]
     lim = ctrl.kinematics.limits
     assert (qs >= lim.position_lower - 1e-9).all() and (qs <= lim.position_upper + 1e-9).all()
     assert (np.abs(commands) <= 2.0 + 1e-9).all()

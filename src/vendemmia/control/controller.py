@@ -3,12 +3,15 @@
 Every tick it builds, from the robot's state and the planner's samples,
 
     box:      joint position limits (CBF, Eq. 9–12) ∩ joint velocity limits — hard
-    level 1:  the tracked base cannot move sideways                       (if the robot has one)
-    level 2:  per arm, Admittance (autonomous, Eq. 24) or Hand-guiding (Eq. 25): 6 rows each
-    level 3:  head gaze toward a point                                    (when one is given)
-    level 4:  posture toward the nominal configuration (redundancy)
+    base:     the tracked base cannot move sideways — hard, eliminated exactly by writing
+              the base's (ẋ, ẏ) as one forward speed (see tasks.planar_base)
+    level 1:  per arm, Admittance (autonomous, Eq. 24) or Hand-guiding (Eq. 25): 6 rows each
+    level 2:  redundancy: head gaze toward a point (when one is given, weighted) and the
+              posture toward the nominal configuration (the head's joints left to the gaze)
 
-and solves it lexicographically (Eq. 4) for q̇. The controller knows no simulator: it reads
+and solves it lexicographically (Eq. 4) for q̇. The paper's primary task (joint limits) is
+the box: with the CBF bounds fitted inside the velocity limits it is always feasible, so it
+is held exactly, and its slack is reported as ``box_relaxation``. The controller knows no simulator: it reads
 the robot's geometry from an MJCF model through :class:`~vendemmia.robot.Kinematics` and is
 fed plain arrays. It works for any robot a :class:`~vendemmia.robot.RobotDescription`
 describes.
@@ -95,7 +98,8 @@ class SharedController:
         if description.planar_base is not None:
             x, y, yaw = (description.joints.index(j) for j in description.planar_base)
             self.base = PlanarBaseTask(self.n, x, y, yaw)
-        self.solver = HierarchicalSolver(self.n)
+        self.solver = HierarchicalSolver(self.n - 1 if self.base is not None else self.n)
+        self._posture_rows_with_gaze = np.flatnonzero(~self._head_only_joints())
         self._jacobian = np.zeros((6 * len(self.arm_names), self.n))
         self._gaze_jacobian = np.zeros((6, self.n))
         self._zero_wrenches = np.zeros((len(self.arm_names), 6))
@@ -106,6 +110,16 @@ class SharedController:
         self._initialised = False
         self.last_problem: tuple[tuple[Level, ...], VelocityBox] | None = None
         """The hierarchy and box of the last solved tick (for benchmarks and diagnostics)."""
+
+    def _head_only_joints(self) -> np.ndarray:
+        """Joints that move the head camera but no end-effector (the head's pan and tilt)."""
+        kin = self.kinematics
+        if kin.head_camera_site_id is None:
+            return np.zeros(self.n, dtype=bool)
+        kin.update_unchecked(kin.nominal_posture)
+        camera = np.abs(kin.site_jacobian(kin.head_camera_site_id)).sum(axis=0) > 1e-9
+        tools = np.abs(kin.tcp_jacobian()).sum(axis=0) > 1e-9
+        return camera & ~tools
 
     # ------------------------------------------------------------------ state
     @property
@@ -220,10 +234,12 @@ class SharedController:
                 self._modes[name] = mode
 
         box = self.joint_limits.box(q_array)
-        levels: list[Level] = []
-        if self.base is not None:
-            base_rows = self.base.rows(q_array)
-            levels.append(Level("base", eq_matrix=base_rows.matrix, eq_target=base_rows.target))
+        base = self.base
+        yaw = float(q_array[base.yaw_index]) if base is not None else 0.0
+        if base is not None:
+            lower, upper = base.reduce_box(box.lower, box.upper, yaw)
+        else:
+            lower, upper = box.lower, box.upper
 
         arm_matrices = []
         arm_targets = []
@@ -236,32 +252,38 @@ class SharedController:
                 rows = self.admittance.rows(rows_j, poses[k], previous_twists[k], h[k], target)
             arm_matrices.append(rows.matrix)
             arm_targets.append(rows.target)
-        levels.append(
-            Level(
-                "interaction",
-                eq_matrix=np.concatenate(arm_matrices),
-                eq_target=np.concatenate(arm_targets),
-            )
-        )
-
-        if gaze_target is not None and kin.head_camera_site_id is not None:
-            site = kin.head_camera_site_id
-            camera = kin.site_pose(site)
-            gaze_rows = self.gaze.rows(
-                kin.site_jacobian(site, self._gaze_jacobian),
-                camera,
-                np.asarray(gaze_target, dtype=np.float64),
-            )
-            levels.append(Level("gaze", eq_matrix=gaze_rows.matrix, eq_target=gaze_rows.target))
+        interaction = np.concatenate(arm_matrices)
+        if base is not None:
+            interaction = base.reduce_matrix(interaction, yaw)
+        levels = [
+            Level("interaction", eq_matrix=interaction, eq_target=np.concatenate(arm_targets))
+        ]
 
         posture_rows = self.posture.rows(q_array)
-        levels.append(
-            Level("posture", eq_matrix=posture_rows.matrix, eq_target=posture_rows.target)
-        )
+        redundancy_matrix, redundancy_target = posture_rows.matrix, posture_rows.target
+        if gaze_target is not None and kin.head_camera_site_id is not None:
+            site = kin.head_camera_site_id
+            gaze_rows = self.gaze.rows(
+                kin.site_jacobian(site, self._gaze_jacobian),
+                kin.site_pose(site),
+                np.asarray(gaze_target, dtype=np.float64),
+            )
+            # The head's own joints leave the posture task to the gaze (no conflict there);
+            # the gaze outweighs the posture on the joints they share (torso, base yaw).
+            keep = self._posture_rows_with_gaze
+            weight = self.config.gaze_weight
+            redundancy_matrix = np.concatenate([weight * gaze_rows.matrix, posture_rows.matrix[keep]])
+            redundancy_target = np.concatenate(
+                [weight * gaze_rows.target, posture_rows.target[keep]]
+            )
+        if base is not None:
+            redundancy_matrix = base.reduce_matrix(redundancy_matrix, yaw)
+        levels.append(Level("redundancy", eq_matrix=redundancy_matrix, eq_target=redundancy_target))
 
-        self.last_problem = (tuple(levels), box)
-        result = self.solver.solve(levels, box.lower, box.upper)
-        qdot_command = np.clip(result.x, box.lower, box.upper)
+        self.last_problem = (tuple(levels), VelocityBox(lower, upper, box.relaxation))
+        result = self.solver.solve(levels, lower, upper)
+        u = np.minimum(np.maximum(result.x, lower), upper)
+        qdot_command = base.expand(u, yaw) if base is not None else u
         failed = [r.name for r in result.levels if r.status is LevelStatus.SOLVER_FAILED]
         status = ControlStatus.DEGRADED if failed else ControlStatus.OK
         reason = f"solver failed at level(s) {', '.join(failed)}" if failed else ""

@@ -53,11 +53,11 @@ class JointLimitsTask:
     def box(self, q: FloatArray) -> VelocityBox:
         """The velocity box for the current joint positions ``q`` (rad or m)."""
         lim = self.limits
-        with np.errstate(invalid="ignore"):
-            cbf_lower = -self.gain * (q - lim.position_lower)
-            cbf_upper = self.gain * (lim.position_upper - q)
-        lower = np.clip(cbf_lower, lim.velocity_lower, lim.velocity_upper)
-        upper = np.clip(cbf_upper, lim.velocity_lower, lim.velocity_upper)
+        # q is finite, so an unbounded joint gives ±inf here (never NaN).
+        cbf_lower = -self.gain * (q - lim.position_lower)
+        cbf_upper = self.gain * (lim.position_upper - q)
+        lower = np.minimum(np.maximum(cbf_lower, lim.velocity_lower), lim.velocity_upper)
+        upper = np.minimum(np.maximum(cbf_upper, lim.velocity_lower), lim.velocity_upper)
         relaxation = np.maximum(0.0, lim.velocity_lower - cbf_upper) + np.maximum(
             0.0, cbf_lower - lim.velocity_upper
         )
