@@ -73,10 +73,10 @@ def test_low_pass_filter_converges_to_the_step():
     processor = WrenchProcessor(tool, dt=0.002, cutoff_hz=10.0)
     up = np.array([0.0, 0.0, tool.mass * 9.81])
     zero = np.zeros(3)
-    out = [processor.process(up + [5.0, 0, 0], zero, np.eye(3), zero, zero)[0]
+    out = [processor.process(up + np.array([5.0, 0, 0]), zero, np.eye(3), zero, zero)[0]
            for _ in range(200)]
     processor.reset()
-    first = processor.process(up + [5.0, 0, 0], zero, np.eye(3), zero, zero)[0]
+    first = processor.process(up + np.array([5.0, 0, 0]), zero, np.eye(3), zero, zero)[0]
     assert first == pytest.approx(5.0)  # a reset filter starts at the sample
     assert out[-1] == pytest.approx(5.0, abs=1e-3)
 

@@ -11,10 +11,11 @@ Every tick it builds, from the robot's state and the planner's samples,
 
 and solves it lexicographically (Eq. 4) for q̇. The paper's primary task (joint limits) is
 the box: with the CBF bounds fitted inside the velocity limits it is always feasible, so it
-is held exactly, and its slack is reported as ``box_relaxation``. The controller knows no simulator: it reads
-the robot's geometry from an MJCF model through :class:`~vendemmia.robot.Kinematics` and is
-fed plain arrays. It works for any robot a :class:`~vendemmia.robot.RobotDescription`
-describes.
+is held exactly, and its slack is reported as ``box_relaxation``.
+
+The controller knows no simulator: it reads the robot's geometry from an MJCF model through
+:class:`~vendemmia.robot.Kinematics` and is fed plain arrays. It works for any robot a
+:class:`~vendemmia.robot.RobotDescription` describes.
 
 Mode switching (Section III-C). When an arm goes from hand-guiding back to autonomous, its
 hold pose is re-anchored at the current TCP pose, so the spring K_P starts relaxed and the
@@ -272,7 +273,9 @@ class SharedController:
             # the gaze outweighs the posture on the joints they share (torso, base yaw).
             keep = self._posture_rows_with_gaze
             weight = self.config.gaze_weight
-            redundancy_matrix = np.concatenate([weight * gaze_rows.matrix, posture_rows.matrix[keep]])
+            redundancy_matrix = np.concatenate(
+                [weight * gaze_rows.matrix, posture_rows.matrix[keep]]
+            )
             redundancy_target = np.concatenate(
                 [weight * gaze_rows.target, posture_rows.target[keep]]
             )
