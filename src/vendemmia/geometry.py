@@ -15,6 +15,13 @@ from numpy.typing import ArrayLike
 from vendemmia.validation import FloatArray
 
 
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b for two 3-vectors (``np.cross`` costs tens of µs per call; this costs ~1)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def skew(v: FloatArray) -> FloatArray:
     """The 3×3 matrix [v]× such that [v]× w = v × w."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

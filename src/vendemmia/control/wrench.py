@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from vendemmia.errors import InputError
+from vendemmia.geometry import cross3
 from vendemmia.validation import FloatArray, as_positive, as_vector
 
 GRAVITY = 9.81  # m/s²
@@ -108,7 +109,7 @@ class WrenchProcessor:
         com_offset = rotation @ self.tool.center_of_mass
         out = np.empty(6)
         out[:3] = rotation @ force - weight_up
-        out[3:] = rotation @ torque - np.cross(com_offset, weight_up)
+        out[3:] = rotation @ torque - cross3(com_offset, weight_up)
         out -= self._bias
         return out
 
@@ -134,7 +135,7 @@ class WrenchProcessor:
         if norm2 > 1e-12:
             # Moment arm r with r × F = μ (its component along F is unobservable), kept in
             # the sensor frame: it turns with the tool while the weight stays vertical.
-            arm_world = np.cross(self._payload_force, wrench[3:]) / norm2
+            arm_world = cross3(self._payload_force, wrench[3:]) / norm2
             self._payload_moment_arm = r.T @ arm_world
         self._filtered = None
 
@@ -166,8 +167,8 @@ class WrenchProcessor:
         """
         wrench = self._unfiltered(force, torque, rotation)
         wrench[:3] -= self._payload_force
-        wrench[3:] -= np.cross(rotation @ self._payload_moment_arm, self._payload_force)
-        wrench[3:] += np.cross(sensor_position - tcp_position, wrench[:3])
+        wrench[3:] -= cross3(rotation @ self._payload_moment_arm, self._payload_force)
+        wrench[3:] += cross3(sensor_position - tcp_position, wrench[:3])
         if self._filtered is None:
             self._filtered = wrench
         else:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vendemmia.geometry import cross3
 from vendemmia.robot.kinematics import Pose
 from vendemmia.tasks.rows import EqualityRows
 from vendemmia.validation import FloatArray, as_positive
@@ -38,10 +39,7 @@ class GazeTask:
         if distance < 1e-6:
             error = np.zeros(3)
         else:
-            d, u = axes[:, 0], offset / distance
-            error = np.array(
-                [d[1] * u[2] - d[2] * u[1], d[2] * u[0] - d[0] * u[2], d[0] * u[1] - d[1] * u[0]]
-            )
+            error = cross3(axes[:, 0], offset / distance)
         perpendicular = axes[:, 1:].T  # (2, 3): the camera's y and z axes
         return EqualityRows(perpendicular @ jacobian[3:], self.gain * (perpendicular @ error))
 
