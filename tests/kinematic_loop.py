@@ -36,21 +36,21 @@ def run_loop(
     return np.array(qs), np.array(commands), outputs
 
 
-def tcp_positions(controller: SharedController, qs: np.ndarray, arm: int) -> np.ndarray:
-    """TCP positions (m) of arm index ``arm`` along a joint trajectory."""
+def tcp_poses(controller: SharedController, qs: np.ndarray, arm: int) -> list:
+    """TCP poses of arm index ``arm`` along a joint trajectory."""
     kin = controller.kinematics
-    out = []
+    poses = []
     for q in qs:
         kin.update(q)
-        out.append(kin.tcp_poses()[arm].position)
-    return np.array(out)
+        poses.append(kin.tcp_poses()[arm])
+    return poses
+
+
+def tcp_positions(controller: SharedController, qs: np.ndarray, arm: int) -> np.ndarray:
+    """TCP positions (m) of arm index ``arm`` along a joint trajectory."""
+    return np.array([pose.position for pose in tcp_poses(controller, qs, arm)])
 
 
 def tcp_rotations(controller: SharedController, qs: np.ndarray, arm: int) -> np.ndarray:
     """TCP rotation matrices of arm index ``arm`` along a joint trajectory."""
-    kin = controller.kinematics
-    out = []
-    for q in qs:
-        kin.update(q)
-        out.append(kin.tcp_poses()[arm].rotation)
-    return np.array(out)
+    return np.array([pose.rotation for pose in tcp_poses(controller, qs, arm)])
