@@ -58,6 +58,14 @@ class EndEffectorTarget:
             self, "orientation", as_quaternion("target.orientation", self.orientation)
         )
         object.__setattr__(self, "_rotation", quat_to_matrix(self.orientation))
+        object.__setattr__(
+            self, "_twist", np.concatenate([self.linear_velocity, self.angular_velocity])
+        )
+        object.__setattr__(
+            self,
+            "_acceleration",
+            np.concatenate([self.linear_acceleration, self.angular_acceleration]),
+        )
 
     @property
     def rotation(self) -> FloatArray:
@@ -67,12 +75,12 @@ class EndEffectorTarget:
     @property
     def twist(self) -> FloatArray:
         """v_d = [ṗ_d; ω_d] (6,)."""
-        return np.concatenate([self.linear_velocity, self.angular_velocity])
+        return self._twist  # type: ignore[attr-defined, no-any-return]
 
     @property
     def acceleration(self) -> FloatArray:
         """a_d = [p̈_d; α_d] (6,)."""
-        return np.concatenate([self.linear_acceleration, self.angular_acceleration])
+        return self._acceleration  # type: ignore[attr-defined, no-any-return]
 
     @classmethod
     def hold(cls, position: ArrayLike, orientation: ArrayLike) -> EndEffectorTarget:

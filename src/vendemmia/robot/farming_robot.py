@@ -314,11 +314,8 @@ def farming_robot_description() -> RobotDescription:
     )
     posture: dict[str, float] = {"torso_lift": 0.15, "head_tilt": 0.35}
     for side in ARMS:
-        sign = 1.0 if side == "left" else -1.0
         for name, value in zip(arm_joint_names(side), NOMINAL_ARM, strict=True):
             posture[name] = value
-        # Elbows slightly outward.
-        posture[f"{side}_arm_1"] = 0.0 * sign
     return RobotDescription(
         joints=JOINT_NAMES,
         arms=arms,
