@@ -24,6 +24,7 @@ on one machine.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -339,7 +340,7 @@ class VineyardSim:
         if self.operator.apply(d):
             self._xfrc_dirty = True
         mujoco.mj_step(m, d)
-        if not (np.isfinite(self._qpos.sum()) and np.isfinite(self._qvel.sum())):
+        if not math.isfinite(self._qpos.sum() + self._qvel.sum()):
             raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN in the state)")
         self._after_step()
         return self._state()
@@ -478,6 +479,8 @@ class VineyardSim:
                                       arm=arm, bunch=index if index >= 0 else None))
 
     def _check_free_bunches(self) -> None:
+        if all(self._attached):  # nothing has been cut: nothing can fall (most steps)
+            return
         d = self.data
         held = set(v for v in self._held.values() if v is not None)
         for i, attached in enumerate(self._attached):
