@@ -14,6 +14,7 @@ shared, so compare ratios measured in the same run rather than absolute numbers 
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -146,7 +147,11 @@ def _replay_against_qpsolvers(
     controller: SharedController,
     problems: list[tuple[tuple[Level, ...], VelocityBox, np.ndarray]],
 ) -> dict[str, Any]:
-    """Solve the recorded hierarchies with this solver and the qpsolvers cascades."""
+    """Solve the recorded hierarchies with this solver and the qpsolvers cascades.
+
+    The disagreement of a level is |f_own − f_ref| / max(1, |f_ref|), f = ½‖w‖² the level's
+    optimal slack; the figure is the worst over levels and replayed ticks.
+    """
     from vendemmia.hqp.qpsolvers_cascade import solve_cascade
 
     figures: dict[str, Any] = {}
@@ -161,14 +166,16 @@ def _replay_against_qpsolvers(
         times = []
         worst = 0.0
         for levels, box, x_own in problems:
-            start = time.perf_counter()
-            x_ref = solve_cascade(levels, box.lower, box.upper, solver=solver).x
-            times.append(time.perf_counter() - start)
+            with warnings.catch_warnings():
+                # OSQP reports "solved inaccurate" on some levels: that is what is measured.
+                warnings.simplefilter("ignore")
+                start = time.perf_counter()
+                x_ref = solve_cascade(levels, box.lower, box.upper, solver=solver).x
+                times.append(time.perf_counter() - start)
             for level in levels:
                 own = _level_optimum(level, x_own)
                 ref = _level_optimum(level, x_ref)
-                # Positive when the reference found a better optimum than this solver.
-                worst = max(worst, (own - ref) / max(1.0, abs(ref)))
+                worst = max(worst, abs(own - ref) / max(1.0, abs(ref)))
         figures[f"{solver}_cascade_median_us"] = float(np.median(times) * 1e6)
         figures[f"{solver}_cascade_p99_us"] = float(np.percentile(times, 99) * 1e6)
         figures[f"{solver}_max_level_disagreement"] = float(worst)
@@ -185,7 +192,7 @@ def format_control_benchmark(figures: dict[str, Any]) -> str:
         f"{figures['ticks']} closed-loop ticks",
         f"  full tick (kinematics + tasks + HQP): median {figures['tick_median_us']:.1f} us, "
         f"p99 {figures['tick_p99_us']:.1f} us",
-        f"  of which HQP (DAQP cascade):          median {figures['hqp_median_us']:.1f} us",
+        f"  of which inside DAQP (update + solve): median {figures['hqp_median_us']:.1f} us",
         f"  ticks with a joint within 2% of a limit: {figures['ticks_near_a_limit']}; "
         f"degraded ticks: {figures['degraded_ticks']}",
         f"  worst limit violation: position {figures['max_position_limit_violation']:.2e}, "
