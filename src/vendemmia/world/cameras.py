@@ -182,15 +182,18 @@ class CameraRenderer:
         mujoco.mjr_render(target.rect, self._scene, target.context)
         mujoco.mjr_readPixels(target.rgb, target.depth, target.rect, target.context)
         rgb = np.flipud(target.rgb).copy()
-        d = np.flipud(target.depth).astype(np.float64)
+        d = np.flipud(target.depth)
         near, far = self._znear, self._zfar
-        # OpenGL depth buffer value d ∈ [0, 1] → eye-space z.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = near * far / (far - d * (far - near))
+        # OpenGL depth buffer value d ∈ [0, 1] → eye-space z, in float32 (the buffer's own
+        # precision; the rounding error is ≈ 0.1 mm at 3 m, far below the sensor noise).
+        denominator = d * np.float32(near - far)
+        denominator += np.float32(far)
+        with np.errstate(divide="ignore"):
+            z = np.divide(np.float32(near * far), denominator, dtype=np.float32)
         # Background: the far plane and the sky box (drawn at ≈ 0.6–0.7 zfar; the scene itself
         # ends well before 0.5 zfar).
-        z[(d >= 1.0 - 1e-7) | (z > 0.5 * far)] = 0.0
-        return rgb, z.astype(np.float32)
+        z[z > np.float32(0.5 * far)] = 0.0
+        return rgb, z
 
     def render_segmentation(
         self,
