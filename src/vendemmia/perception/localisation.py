@@ -284,6 +284,13 @@ def _camera_cov(frame: RgbdFrame, z: float, sigma_z: float, ray: FloatArray,
     return r @ cov_c @ r.T
 
 
+
+def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and unit direction of the best-fitting 3-D line through ``points`` (N, 3)."""
+    mean = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
+    return mean, vt[0]
+
 def depth_cut_point(frame: RgbdFrame, line: PeduncleLine, score: float
                     ) -> tuple[CutPoint | None, float]:
     """Cut point from the depth over the peduncle pixels, and the fraction of its pixels with
@@ -299,18 +306,13 @@ def depth_cut_point(frame: RgbdFrame, line: PeduncleLine, score: float
     for _ in range(3):
         if inl.sum() < 6:
             return None, valid
-        p = pc[inl]
-        mean = p.mean(axis=0)
-        _, _, vt = np.linalg.svd(p - mean, full_matrices=False)
-        axis = vt[0]
+        mean, axis = _principal_axis(pc[inl])
         rel = pc - mean
         dist = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
         mad = float(np.median(dist[inl])) * 1.4826 + 1e-4
         inl = dist <= max(3.0 * mad, 0.003)
     p = pc[inl]
-    mean = p.mean(axis=0)
-    _, _, vt = np.linalg.svd(p - mean, full_matrices=False)
-    axis = vt[0]
+    mean, axis = _principal_axis(p)
     rel = p - mean
     resid = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
     # Closest point on the 3-D line to the top end's ray.
