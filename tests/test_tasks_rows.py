@@ -102,3 +102,24 @@ def test_gaze_rows_turn_the_camera_toward_the_target():
     omega = np.linalg.lstsq(rows.matrix, rows.target, rcond=None)[0]
     assert omega[2] > 0 and abs(omega[0]) < 1e-12
     assert GazeTask.pointing_error(camera, np.array([1.0, 1.0, 0.0])) == pytest.approx(np.pi / 4)
+
+
+def test_planar_base_reduction_is_the_constraint_row_held_exactly():
+    rng = np.random.default_rng(5)
+    task = PlanarBaseTask(6, 1, 2, 3)
+    lower, upper = -np.array([1.0, 0.5, 0.4, 0.8, 1, 1]), np.array([1.0, 0.5, 0.4, 0.8, 1, 1])
+    for _ in range(200):
+        yaw = rng.uniform(-np.pi, np.pi)
+        q = np.zeros(6)
+        q[3] = yaw
+        lo, hi = task.reduce_box(lower, upper, yaw)
+        u = rng.uniform(lo, hi)
+        qdot = task.expand(u, yaw)
+        assert task.rows(q).matrix @ qdot == pytest.approx([0.0], abs=1e-12)
+        assert (qdot >= lower - 1e-12).all() and (qdot <= upper + 1e-12).all()
+        matrix = rng.normal(size=(4, 6))
+        np.testing.assert_allclose(task.reduce_matrix(matrix, yaw) @ u, matrix @ qdot)
+    # The reduced box is the largest one: its forward-speed bound touches a base limit.
+    lo, hi = task.reduce_box(lower, upper, 0.3)
+    edge = task.expand(np.where(np.arange(5) == task.forward_index, hi, 0.0), 0.3)
+    assert np.isclose(np.abs(edge[1:3]), upper[1:3]).any()

@@ -331,15 +331,7 @@ class ColourDetector:
         rc = (corners - frame.camera_to_world[:3, 3]) @ frame.camera_to_world[:3, :3]
         if (rc[:, 2] <= 0.05).any():
             return None
-        uv = frame.world_to_pixel(corners)
-        h, w = frame.depth.shape
-        u0 = int(np.clip(np.floor(uv[:, 0].min()), 0, w - 1))
-        u1 = int(np.clip(np.ceil(uv[:, 0].max()), 0, w - 1))
-        v0 = int(np.clip(np.floor(uv[:, 1].min()), 0, h - 1))
-        v1 = int(np.clip(np.ceil(uv[:, 1].max()), 0, h - 1))
-        if u1 - u0 < 4 or v1 - v0 < 4:
-            return None
-        return u0, v0, u1, v1
+        return loc.pixel_box(frame.world_to_pixel(corners), frame.depth.shape, 4)
 
     def peduncle_candidates(self, frame: RgbdFrame, geo: loc.BunchGeometry,
                             prob: NDArray[np.float32], depth: NDArray[np.float32],

@@ -285,6 +285,21 @@ def _camera_cov(frame: RgbdFrame, z: float, sigma_z: float, ray: FloatArray,
 
 
 
+
+def pixel_box(
+    uv: np.ndarray, shape: tuple[int, ...], min_size: int
+) -> tuple[int, int, int, int] | None:
+    """Integer pixel box (u0, v0, u1, v1), inclusive, enclosing points ``uv`` (N, 2) and
+    clipped to an image of ``shape`` (H, W); None if narrower than ``min_size`` pixels."""
+    h, w = shape[0], shape[1]
+    u0 = int(np.clip(np.floor(uv[:, 0].min()), 0, w - 1))
+    u1 = int(np.clip(np.ceil(uv[:, 0].max()), 0, w - 1))
+    v0 = int(np.clip(np.floor(uv[:, 1].min()), 0, h - 1))
+    v1 = int(np.clip(np.ceil(uv[:, 1].max()), 0, h - 1))
+    if u1 - u0 < min_size or v1 - v0 < min_size:
+        return None
+    return u0, v0, u1, v1
+
 def _principal_axis(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit direction of the best-fitting 3-D line through ``points`` (N, 3)."""
     mean = points.mean(axis=0)
@@ -445,13 +460,10 @@ def cane_crossing(frame: RgbdFrame, line: PeduncleLine, z: float,
     a_hi = a_top + 0.03 / m_per_px
     reach = CANE_REACH / m_per_px
     corners = np.array([b + d * a + side * s for a in (0.0, a_hi) for s in (-reach, reach)])
-    h, w = frame.depth.shape
-    u0 = int(np.clip(np.floor(corners[:, 0].min()), 0, w - 1))
-    u1 = int(np.clip(np.ceil(corners[:, 0].max()), 0, w - 1))
-    v0 = int(np.clip(np.floor(corners[:, 1].min()), 0, h - 1))
-    v1 = int(np.clip(np.ceil(corners[:, 1].max()), 0, h - 1))
-    if u1 - u0 < 3 or v1 - v0 < 3:
+    box = pixel_box(corners, frame.depth.shape, 3)
+    if box is None:
         return None
+    u0, v0, u1, v1 = box
     rgb = frame.rgb[v0: v1 + 1, u0: u1 + 1]
     dep = frame.depth[v0: v1 + 1, u0: u1 + 1]
     wood = woody_mask(rgb) & ((dep == 0) | ((dep > z - 0.1) & (dep < z + 0.08)))
