@@ -17,6 +17,11 @@ intrinsics and pose. Nothing succeeds by fiat:
   is counted as harvested (event ``harvested``), one that comes to rest elsewhere is
   ``dropped``.
 
+Contacts: only the bunches' proxies collide (with the ground, the posts and the crate), and a
+bunch nobody has touched hangs still from its cane, clear of all of them (tested for every
+scenario). So contact detection stays off (``mjDSBL_CONTACT``, ≈ 2–4 µs per step) until the
+first grasp or cut of the episode, and on from then on.
+
 Determinism: all randomness (scene, sensor noise, depth noise, operator tremor) comes from
 Generators seeded from (scenario, seed); the same calls give bit-identical states and images
 on one machine.
@@ -24,7 +29,6 @@ on one machine.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -62,6 +66,7 @@ from vendemmia.world.state import (
     RobotCommand,
     WorldState,
     WristReading,
+    new_frozen,
 )
 from vendemmia.world.wrist_sensor import WristSensorConfig, WristSensors
 
@@ -192,10 +197,10 @@ class VineyardSim:
         self._sensor_rng = np.random.default_rng(int(seeds[0]))
         self._depth_rng = np.random.default_rng(int(seeds[1]))
         self._operator_rng = np.random.default_rng(int(seeds[2]))
-        self._joint_ids = np.array([m.joint(n).id for n in JOINT_NAMES])
-        self._qadr = m.jnt_qposadr[self._joint_ids]
-        self._dadr = m.jnt_dofadr[self._joint_ids]
-        self._act_ids = np.array([m.actuator(n).id for n in JOINT_NAMES])
+        self._joint_ids = np.array([m.joint(n).id for n in JOINT_NAMES], dtype=np.intp)
+        self._qadr = m.jnt_qposadr[self._joint_ids].astype(np.intp)
+        self._dadr = m.jnt_dofadr[self._joint_ids].astype(np.intp)
+        self._act_ids = np.array([m.actuator(n).id for n in JOINT_NAMES], dtype=np.intp)
         self._gripper_act = {a: m.actuator(f"{a}_gripper").id for a in ARMS}
         self._scissors_act = {a: m.actuator(f"{a}_scissors").id for a in ARMS}
         self._finger_q = {a: m.jnt_qposadr[m.joint(f"{a}_finger_a").id] for a in ARMS}
@@ -211,6 +216,8 @@ class VineyardSim:
         posture = farming_robot_description().nominal_posture
         for name, value in posture.items():
             self.data.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # see the module docstring
+        self._contacts_on = False
         mujoco.mj_forward(m, self.data)
 
         self._attached = [True] * len(spec.bunches)
@@ -225,6 +232,21 @@ class VineyardSim:
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
+        # The joint actuators' controls: a slice when they are consecutive (they are).
+        first = int(self._act_ids[0])
+        consecutive = np.array_equal(self._act_ids, np.arange(first, first + N_JOINTS))
+        self._ctrl_joints = (self._ctrl[first:first + N_JOINTS] if consecutive
+                             else None)
+        # Per arm: its index in the wrist sensors and the qpos addresses of finger and scissors.
+        self._arm_slots = [(k, arm, int(self._finger_q[arm]), int(self._scissors_q[arm]))
+                           for k, arm in enumerate(self._sensors.arms)]
+        # MuJoCo counts NaN/Inf/huge qpos, qvel, qacc in data.warning (it checks every step).
+        self._warning_counts = self.data.warning.number
+        first = int(mujoco.mjtWarning.mjWARN_BADQPOS)  # BADQPOS, BADQVEL, BADQACC: adjacent
+        assert int(mujoco.mjtWarning.mjWARN_BADQACC) == first + 2
+        self._bad_state_warnings = slice(first, first + 3)
+        self._bad_state_seen = self._bad_state_count()
+        self._harvested_tuple: tuple[int, ...] = ()
         self._gripper_cmd = {a: False for a in ARMS}
         self._scissors_cmd = {a: False for a in ARMS}
         self._grasp_pending = {a: False for a in ARMS}
@@ -306,8 +328,45 @@ class VineyardSim:
         if not isinstance(command, RobotCommand):
             raise InputError("command", f"expected a RobotCommand, got {type(command).__name__}")
         m, d = self.model, self.data
+        if self._ctrl_joints is not None:
+            self._ctrl_joints[:] = command.joint_velocities
+        else:
+            self._ctrl[self._act_ids] = command.joint_velocities
+        if (command.gripper_closed != self._gripper_cmd
+                or command.scissors_closed != self._scissors_cmd):
+            self._apply_tool_command(command)
+
+        xfrc = self._xfrc
+        if self._xfrc_dirty or self._pushes:
+            xfrc[:] = 0.0
+            self._xfrc_dirty = False
+        if self._wake:
+            for body in self._wake:  # a negligible force wakes a sleeping bunch
+                xfrc[body, 2] = 1e-9
+            self._xfrc_dirty = True
+            self._wake.clear()
+        for body, force, point in self._pushes:
+            p = d.site_xpos[self._tcp[self._arm_of_body(body)]] if point is None else point
+            xfrc[body, :3] += force
+            xfrc[body, 3:] += np.cross(p - d.xipos[body], force)
+        if self.operator.apply(d):
+            self._xfrc_dirty = True
+        mujoco.mj_step(m, d)
+        bad = self._bad_state_count()
+        if bad != self._bad_state_seen:
+            self._bad_state_seen = bad
+            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN, Inf or a huge"
+                                  " value in the state)")
+        self._after_step()
+        return self._state()
+
+    def _bad_state_count(self) -> list[int]:
+        """How many times MuJoCo has found NaN, Inf or a huge value in qpos, qvel, qacc."""
+        return self._warning_counts.tolist()[self._bad_state_warnings]
+
+    def _apply_tool_command(self, command: RobotCommand) -> None:
+        """Gripper and scissors flags changed: edges start grasps/cuts, opening releases."""
         ctrl = self._ctrl
-        ctrl[self._act_ids] = command.joint_velocities
         for arm in ARMS:
             close_g = command.gripper_closed[arm]
             if close_g and not self._gripper_cmd[arm]:
@@ -324,26 +383,6 @@ class VineyardSim:
                 self._cut_pending[arm] = False
             self._scissors_cmd[arm] = close_s
             ctrl[self._scissors_act[arm]] = SCISSORS_CLOSED if close_s else 0.0
-
-        xfrc = self._xfrc
-        if self._xfrc_dirty or self._pushes:
-            xfrc[:] = 0.0
-            self._xfrc_dirty = False
-        for body in self._wake:  # a negligible force wakes a sleeping bunch
-            xfrc[body, 2] = 1e-9
-            self._xfrc_dirty = True
-        self._wake.clear()
-        for body, force, point in self._pushes:
-            p = d.site_xpos[self._tcp[self._arm_of_body(body)]] if point is None else point
-            xfrc[body, :3] += force
-            xfrc[body, 3:] += np.cross(p - d.xipos[body], force)
-        if self.operator.apply(d):
-            self._xfrc_dirty = True
-        mujoco.mj_step(m, d)
-        if not math.isfinite(self._qpos.sum() + self._qvel.sum()):
-            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN in the state)")
-        self._after_step()
-        return self._state()
 
     def _arm_of_body(self, body: int) -> str:
         for arm, b in self._gripper_body.items():
@@ -408,6 +447,7 @@ class VineyardSim:
             eq = self.model.equality(eq_name).id
             self._activate_weld(eq, self._gripper_body[arm], body2)
             self._held[arm] = index
+            self._enable_contacts()
             self._held_eq[arm] = eq
             self._wake.add(self._bunch_body[index])
             self._rest_since.pop(index, None)
@@ -419,6 +459,12 @@ class VineyardSim:
             self._events.append(Event(self.time, GRASP_FAILED, f"{arm} closed on nothing "
                                       f"({where})", arm=arm,
                                       bunch=index if index >= 0 else None))
+
+    def _enable_contacts(self) -> None:
+        """A bunch has been grasped or cut: it may touch the ground, a post or the crate."""
+        if not self._contacts_on:
+            self.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+            self._contacts_on = True
 
     def _activate_weld(self, eq: int, body1: int, body2: int) -> None:
         """Activate weld ``eq`` holding body2 where it is now relative to body1."""
@@ -468,6 +514,7 @@ class VineyardSim:
         if index >= 0 and dist <= self.config.cut_tolerance:
             self.data.eq_active[self._stem_eq[index]] = 0
             self._attached[index] = False
+            self._enable_contacts()
             self._wake.add(self._bunch_body[index])
             self._events.append(Event(self.time, CUT_OK,
                                       f"{arm} cut {self.spec.bunches[index].name} "
@@ -510,21 +557,35 @@ class VineyardSim:
     # ------------------------------------------------------------------------------ state
 
     def _state(self) -> WorldState:
-        d = self.data
+        # Hot path (every step): few NumPy calls, no comprehensions. Every array in the state
+        # is a fresh copy, so a state kept by the caller never changes.
         qpos = self._qpos
-        wrist = {arm: WristReading(f, t, pose)
-                 for arm, (f, t, pose) in self._sensors.read_all(self._sensor_rng).items()}
+        wrench = self._sensors.wrench(self._sensor_rng)
+        poses = self._sensors.poses()
+        item = qpos.item
+        wrist = {}
+        gripper = {}
+        scissors = {}
+        for k, arm, finger_q, scissors_q in self._arm_slots:
+            wrist[arm] = new_frozen(WristReading, force=wrench[6 * k:6 * k + 3],
+                                    torque=wrench[6 * k + 3:6 * k + 6],
+                                    sensor_to_world=poses[k])
+            gripper[arm] = item(finger_q) / GRIPPER_CLOSED
+            scissors[arm] = item(scissors_q) / SCISSORS_CLOSED
         if len(self._events) != len(self._events_tuple):
             self._events_tuple = tuple(self._events)
-        return WorldState(
-            time=float(d.time),
-            q=qpos[self._qadr],
-            qdot=self._qvel[self._dadr],
+        if len(self._harvested) != len(self._harvested_tuple):
+            self._harvested_tuple = tuple(sorted(self._harvested))
+        return new_frozen(
+            WorldState,
+            time=self.data.time,
+            q=qpos.take(self._qadr),
+            qdot=self._qvel.take(self._dadr),
             wrist=wrist,
-            gripper={a: float(qpos[self._finger_q[a]]) / GRIPPER_CLOSED for a in ARMS},
-            scissors={a: float(qpos[self._scissors_q[a]]) / SCISSORS_CLOSED for a in ARMS},
+            gripper=gripper,
+            scissors=scissors,
             held=dict(self._held),
-            harvested=tuple(sorted(self._harvested)),
+            harvested=self._harvested_tuple,
             events=self._events_tuple,
         )
 

@@ -7,8 +7,10 @@ torso yaw, lift, left arm 1–7, right arm 1–7, head pan, tilt). Arms are ``"l
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -18,6 +20,10 @@ from vendemmia.robot.farming_robot import ARMS, JOINT_NAMES
 from vendemmia.validation import FloatArray, as_vector
 
 N_JOINTS = len(JOINT_NAMES)
+_SHAPE = (N_JOINTS,)
+_T = TypeVar("_T")
+_dot = np.dot
+_F64 = np.dtype(np.float64)
 
 # Event kinds.
 GRASP_OK = "grasp_ok"
@@ -31,8 +37,8 @@ OPERATOR = "operator"
 
 
 def _arm_flags(field_name: str, value: Mapping[str, bool] | None) -> dict[str, bool]:
-    flags = {arm: False for arm in ARMS}
-    if value is None:
+    flags = dict.fromkeys(ARMS, False)
+    if value is None or (type(value) is dict and not value):  # every arm open (cheap)
         return flags
     if not isinstance(value, Mapping):
         raise InputError(field_name, f"expected a mapping arm -> bool, got {type(value).__name__}")
@@ -43,6 +49,18 @@ def _arm_flags(field_name: str, value: Mapping[str, bool] | None) -> dict[str, b
             raise InputError(field_name, f"{arm}: expected a bool, got {type(closed).__name__}")
         flags[arm] = bool(closed)
     return flags
+
+
+_new = object.__new__
+_set = object.__setattr__
+
+
+def new_frozen(cls: type[_T], **fields: object) -> _T:
+    """An instance of the frozen dataclass ``cls`` from already checked ``fields`` (all of
+    them), without the dataclass ``__init__`` (≈ 4× cheaper; for the world's hot path)."""
+    obj = _new(cls)
+    _set(obj, "__dict__", fields)
+    return obj
 
 
 @dataclass(frozen=True)
@@ -61,9 +79,13 @@ class RobotCommand:
     scissors_closed: Mapping[str, bool] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "joint_velocities", as_vector("joint_velocities", self.joint_velocities, N_JOINTS)
-        )
+        v = self.joint_velocities
+        # Fast path for what a controller hands over every tick: a finite float64 (21,) array
+        # (the dot is finite only if every entry is; a huge one overflows it: full check).
+        if not (type(v) is np.ndarray and v.dtype is _F64 and v.shape == _SHAPE
+                and math.isfinite(_dot(v, v))):
+            v = as_vector("joint_velocities", v, N_JOINTS)
+        object.__setattr__(self, "joint_velocities", v)
         object.__setattr__(self, "gripper_closed", _arm_flags("gripper_closed",
                                                                self.gripper_closed))
         object.__setattr__(self, "scissors_closed", _arm_flags("scissors_closed",

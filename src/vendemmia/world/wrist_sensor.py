@@ -68,7 +68,14 @@ class WristSensorConfig:
 
 
 class WristSensors:
-    """Reads both wrist sensors of one ``(model, data)`` pair (views bound once: fast)."""
+    """Reads both wrist sensors of one ``(model, data)`` pair (views bound once: fast).
+
+    The noise is drawn from the caller's Generator in blocks of ``NOISE_BLOCK`` samples (one
+    sample = one draw for every axis of every arm) and used one sample per reading: the same
+    white noise as one draw per reading, without a Generator call per physics step.
+    """
+
+    NOISE_BLOCK = 256
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arms: tuple[str, ...],
                  config: WristSensorConfig) -> None:
@@ -82,23 +89,56 @@ class WristSensors:
             ta = int(model.sensor(f"{arm}_wrist_torque").adr[0])
             idx.extend([*range(fa, fa + 3), *range(ta, ta + 3)])
             sites.append(model.site(f"{arm}_ft").id)
-        self._idx = np.array(idx)
-        self._sites = np.array(sites)
+        self._idx = np.array(idx, dtype=np.intp)
+        self._sites = np.array(sites, dtype=np.intp)
         self._bias = np.tile(np.concatenate([config.force_bias, config.torque_bias]), len(arms))
         self._sigma = np.tile([config.force_noise] * 3 + [config.torque_noise] * 3, len(arms))
+        # Flat views of the MjData buffers (they live as long as ``data``) and, per sensor,
+        # where its rotation and position entries go in the flattened (n, 4, 4) poses.
+        self._sensordata = data.sensordata
+        self._site_xmat = data.site_xmat.reshape(-1)
+        self._site_xpos = data.site_xpos.reshape(-1)
+        self._rot_src = np.array([9 * s + j for s in sites for j in range(9)], dtype=np.intp)
+        self._pos_src = np.array([3 * s + j for s in sites for j in range(3)], dtype=np.intp)
+        self._rot_dst = np.array([16 * k + 4 * r + c for k in range(len(sites))
+                                  for r in range(3) for c in range(3)], dtype=np.intp)
+        self._pos_dst = np.array([16 * k + 4 * r + 3 for k in range(len(sites))
+                                  for r in range(3)], dtype=np.intp)
+        self._noise_rng: np.random.Generator | None = None
+        self._noise = np.empty((0, self._idx.size))
+        self._noise_next = 0
+        n = len(arms)
+        self._pose_template = np.zeros((n, 4, 4))
+        self._pose_template[:, 3, 3] = 1.0
+
+    def wrench(self, rng: np.random.Generator | None) -> FloatArray:
+        """(6 n,) [force; torque] per arm in the sensor frames, bias and noise included."""
+        wrench = self._sensordata[self._idx]
+        wrench += self._bias
+        if self.config.noise and rng is not None:
+            k = self._noise_next
+            if rng is not self._noise_rng or k >= self._noise.shape[0]:
+                self._noise = rng.standard_normal((self.NOISE_BLOCK, self._idx.size))
+                self._noise *= self._sigma
+                self._noise_rng = rng
+                k = 0
+            wrench += self._noise[k]
+            self._noise_next = k + 1
+        return wrench
+
+    def poses(self) -> FloatArray:
+        """(n, 4, 4) world poses of the sensor frames."""
+        poses = self._pose_template.copy()
+        flat = poses.reshape(-1)
+        flat[self._rot_dst] = self._site_xmat.take(self._rot_src)
+        flat[self._pos_dst] = self._site_xpos.take(self._pos_src)
+        return poses
 
     def read_all(self, rng: np.random.Generator | None
                  ) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
-        """arm → (force, torque, sensor_to_world 4×4), one noise draw for all arms."""
-        d = self._data
-        wrench = d.sensordata[self._idx] + self._bias
-        if self.config.noise and rng is not None:
-            wrench += self._sigma * rng.standard_normal(wrench.size)
-        n = len(self.arms)
-        poses = np.zeros((n, 4, 4))
-        poses[:, :3, :3] = d.site_xmat[self._sites].reshape(n, 3, 3)
-        poses[:, :3, 3] = d.site_xpos[self._sites]
-        poses[:, 3, 3] = 1.0
+        """arm → (force, torque, sensor_to_world 4×4), one noise sample for all arms."""
+        wrench = self.wrench(rng)
+        poses = self.poses()
         return {
             arm: (wrench[6 * k:6 * k + 3], wrench[6 * k + 3:6 * k + 6], poses[k])
             for k, arm in enumerate(self.arms)
