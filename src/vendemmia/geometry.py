@@ -2,13 +2,15 @@
 
 Quaternions are unit quaternions in MuJoCo's order **(w, x, y, z)** everywhere in vendemmia.
 Rotation matrices map frame coordinates to world coordinates. These helpers are written for
-single rotations in control-loop hot paths (plain NumPy, no SciPy objects).
+single rotations in control-loop hot paths (plain NumPy, no SciPy objects; the orientation
+error of the control tick is compiled with Numba).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -27,33 +29,69 @@ def skew(v: FloatArray) -> FloatArray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+@nb.njit(cache=True, nogil=True)
+def rotation_error_into(desired: FloatArray, current: FloatArray, out: FloatArray) -> None:
+    """Write the rotation vector of ``R_d · Rᵀ`` (rad, world frame) into ``out`` (3,).
+
+    The paper's orientation error o_d ∗ o⁻¹ (Eq. 16): the rotation that takes the current
+    orientation R onto the desired one R_d. ``desired`` is R_d flattened row-major (9,), as in
+    :attr:`vendemmia.types.EndEffectorTarget.packed`; ``current`` is R (3×3). Compiled and
+    allocation free, for the control tick.
+    """
+    r = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            r[i, j] = (
+                desired[3 * i] * current[j, 0]
+                + desired[3 * i + 1] * current[j, 1]
+                + desired[3 * i + 2] * current[j, 2]
+            )
+    _log_into(r, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def _log_into(rotation: FloatArray, out: FloatArray) -> None:
+    cos_angle = 0.5 * (rotation[0, 0] + rotation[1, 1] + rotation[2, 2] - 1.0)
+    cos_angle = min(1.0, max(-1.0, cos_angle))
+    v0 = rotation[2, 1] - rotation[1, 2]
+    v1 = rotation[0, 2] - rotation[2, 0]
+    v2 = rotation[1, 0] - rotation[0, 1]
+    angle = math.acos(cos_angle)
+    if angle < 1e-6:
+        scale = 0.5
+    elif math.pi - angle > 1e-4:
+        scale = 0.5 * angle / math.sin(angle)
+    else:
+        # Near π: the axis comes from the symmetric part, its sign from the skew part.
+        best = 0
+        best_value = -math.inf
+        for k in range(3):
+            value = rotation[k, k] - cos_angle
+            if value > best_value:
+                best, best_value = k, value
+        a = np.empty(3)
+        for i in range(3):
+            a[i] = 0.5 * (rotation[i, best] + rotation[best, i])
+        a[best] -= cos_angle
+        norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        sign = 1.0 if a[0] * v0 + a[1] * v1 + a[2] * v2 >= 0.0 else -1.0
+        for i in range(3):
+            out[i] = sign * angle * a[i] / norm
+        return
+    out[0] = scale * v0
+    out[1] = scale * v1
+    out[2] = scale * v2
+
+
 def rotation_log(rotation: FloatArray) -> FloatArray:
     """Rotation vector (axis · angle, rad) of a rotation matrix, angle in [0, π].
 
     For the paper's orientation error o_d ∗ o⁻¹ (Eq. 16) pass R_d Rᵀ: the result is the
     world-frame rotation vector that takes the current orientation onto the desired one.
     """
-    cos_angle = 0.5 * (rotation[0, 0] + rotation[1, 1] + rotation[2, 2] - 1.0)
-    cos_angle = min(1.0, max(-1.0, cos_angle))
-    vee = np.array(
-        [
-            rotation[2, 1] - rotation[1, 2],
-            rotation[0, 2] - rotation[2, 0],
-            rotation[1, 0] - rotation[0, 1],
-        ]
-    )
-    angle = math.acos(cos_angle)
-    if angle < 1e-6:
-        return 0.5 * vee
-    if math.pi - angle > 1e-4:
-        return (0.5 * angle / math.sin(angle)) * vee
-    # Near π: the axis comes from the symmetric part, its sign from the skew part.
-    symmetric = 0.5 * (rotation + rotation.T) - cos_angle * np.eye(3)
-    k = int(np.argmax(np.diag(symmetric)))
-    axis = symmetric[:, k] / np.linalg.norm(symmetric[:, k])
-    if axis @ vee < 0.0:
-        axis = -axis
-    return angle * axis
+    out = np.empty(3)
+    _log_into(np.ascontiguousarray(rotation, dtype=np.float64), out)
+    return out
 
 
 def rotation_exp(rotation_vector: FloatArray) -> FloatArray:

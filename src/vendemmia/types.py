@@ -21,6 +21,14 @@ class ArmMode(Enum):
     """The operator leads: a free mass–damper, K_P = 0, v_d = a_d = 0 (Eq. 25–26)."""
 
 
+#: Length of :attr:`EndEffectorTarget.packed`.
+TARGET_SIZE = 24
+_POSITION = slice(0, 3)
+_ROTATION = slice(3, 12)
+_TWIST = slice(12, 18)
+_ACCELERATION = slice(18, 24)
+
+
 def _zero3() -> FloatArray:
     return np.zeros(3)
 
@@ -57,30 +65,34 @@ class EndEffectorTarget:
         object.__setattr__(
             self, "orientation", as_quaternion("target.orientation", self.orientation)
         )
-        object.__setattr__(self, "_rotation", quat_to_matrix(self.orientation))
-        object.__setattr__(
-            self, "_twist", np.concatenate([self.linear_velocity, self.angular_velocity])
-        )
-        object.__setattr__(
-            self,
-            "_acceleration",
-            np.concatenate([self.linear_acceleration, self.angular_acceleration]),
-        )
+        packed = np.empty(TARGET_SIZE)
+        packed[_POSITION] = self.position
+        packed[_ROTATION] = quat_to_matrix(self.orientation).ravel()
+        packed[_TWIST] = (*self.linear_velocity, *self.angular_velocity)
+        packed[_ACCELERATION] = (*self.linear_acceleration, *self.angular_acceleration)
+        packed.flags.writeable = False
+        object.__setattr__(self, "_packed", packed)
+
+    @property
+    def packed(self) -> FloatArray:
+        """The sample as one read-only vector, the layout the compiled control tick reads:
+        ``[p_d (3), R_d row-major (9), v_d (6), a_d (6)]`` (see :data:`TARGET_SIZE`)."""
+        return self._packed  # type: ignore[attr-defined, no-any-return]
 
     @property
     def rotation(self) -> FloatArray:
         """The desired orientation as a rotation matrix (frame → world)."""
-        return self._rotation  # type: ignore[attr-defined, no-any-return]
+        return self.packed[_ROTATION].reshape(3, 3)
 
     @property
     def twist(self) -> FloatArray:
         """v_d = [ṗ_d; ω_d] (6,)."""
-        return self._twist  # type: ignore[attr-defined, no-any-return]
+        return self.packed[_TWIST]
 
     @property
     def acceleration(self) -> FloatArray:
         """a_d = [p̈_d; α_d] (6,)."""
-        return self._acceleration  # type: ignore[attr-defined, no-any-return]
+        return self.packed[_ACCELERATION]
 
     @classmethod
     def hold(cls, position: ArrayLike, orientation: ArrayLike) -> EndEffectorTarget:

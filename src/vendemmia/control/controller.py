@@ -35,6 +35,12 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vendemmia.control.assembly import (
+    BAD_READING_FIELDS,
+    BASE_NONE,
+    assemble_hierarchy,
+    command_from_solution,
+)
 from vendemmia.control.config import ControllerConfig
 from vendemmia.control.output import ControlOutput, ControlStatus
 from vendemmia.errors import ConfigurationError, InputError
@@ -49,21 +55,26 @@ from vendemmia.tasks.joint_limits import JointLimitsTask
 from vendemmia.tasks.planar_base import PlanarBaseTask
 from vendemmia.tasks.posture import PostureTask
 from vendemmia.tasks.rows import VelocityBox
-from vendemmia.types import ArmMode, EndEffectorTarget
-from vendemmia.validation import as_vector
+from vendemmia.types import TARGET_SIZE, ArmMode, EndEffectorTarget
+from vendemmia.validation import FloatArray, as_vector
+
+_HAND_GUIDING = ArmMode.HAND_GUIDING
+_AUTONOMOUS = ArmMode.AUTONOMOUS
+_FAILED = LevelStatus.SOLVER_FAILED
+_LEVEL_NAMES = ("interaction", "redundancy")
+_EMPTY = np.empty(0)
 
 
-def _reading_problem(field: str, value: object, shape: tuple[int, ...]) -> str | None:
-    """Why a sensor reading cannot be used, or None if it is a finite array of ``shape``."""
+def _reading(field: str, value: object, shape: tuple[int, ...]) -> tuple[FloatArray, str | None]:
+    """The reading as a float64 array, and why it cannot be used (None if it has ``shape``;
+    finiteness is checked by the compiled assembly, in the same pass as the rows)."""
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        return f"{field}: not numeric"
+        return _EMPTY, f"{field}: not numeric"
     if array.shape != shape:
-        return f"{field}: expected shape {shape}, got {array.shape}"
-    if not np.isfinite(array).all():
-        return f"{field}: contains NaN or Inf"
-    return None
+        return array, f"{field}: expected shape {shape}, got {array.shape}"
+    return array, None
 
 
 class SharedController:
@@ -99,18 +110,73 @@ class SharedController:
         if description.planar_base is not None:
             x, y, yaw = (description.joints.index(j) for j in description.planar_base)
             self.base = PlanarBaseTask(self.n, x, y, yaw)
-        self.solver = HierarchicalSolver(self.n - 1 if self.base is not None else self.n)
-        self._posture_rows_with_gaze = np.flatnonzero(~self._head_only_joints())
-        self._jacobian = np.zeros((6 * len(self.arm_names), self.n))
-        self._gaze_jacobian = np.zeros((6, self.n))
-        self._zero_wrenches = np.zeros((len(self.arm_names), 6))
+        n, arms = self.n, len(self.arm_names)
+        if self.base is not None:
+            base = self.base
+            self._base = np.array(
+                [base.x_index, base.y_index, base.yaw_index, base.forward_index], dtype=np.int64
+            )
+            self._kept = base.kept
+        else:
+            self._base = np.array([BASE_NONE, 0, 0, 0], dtype=np.int64)
+            self._kept = np.arange(n, dtype=np.int64)
+        n_u = len(self._kept)
+        self.solver = HierarchicalSolver(n_u)
+        self._posture_rows_with_gaze = np.flatnonzero(~self._head_only_joints()).astype(np.int64)
+        self._head_site = -1 if kin.head_camera_site_id is None else kin.head_camera_site_id
+        # Constant inputs of the compiled assembly (see control.assembly).
+        g = cfg.gains
+        adm = self.admittance
+        self._gain_rows = np.array([g.mass, adm.inertia_rate, g.damping, g.stiffness,
+                                    adm.row_scale])
+        lim = kin.limits
+        self._limit_rows = np.array([lim.position_lower, lim.position_upper,
+                                     lim.velocity_lower, lim.velocity_upper,
+                                     self.joint_limits.gain])
+        self._scalars = np.array([cfg.posture_gain, cfg.gaze_gain, cfg.gaze_weight])
+        # Buffers the assembly writes into.
+        self._jacobian = np.zeros((6 * arms, n))
+        self._q_rows = np.zeros((2 + n, n))
+        self._rows = np.zeros((6 * arms + 2 + n, n_u))
+        self._row_targets = np.zeros(6 * arms + 2 + n)
+        self._box = np.zeros((5, n))
+        self._packed_targets = np.zeros((arms, TARGET_SIZE))
+        self._hand_guided = np.zeros(arms, dtype=np.int8)
+        self._measured_twists = np.zeros((arms, 6))
+        self._zero_wrenches = np.zeros((arms, 6))
+        self._offsets = np.array([0, 6 * arms, 6 * arms], dtype=np.int64)
         self._modes: dict[str, ArmMode] = dict.fromkeys(self.arm_names, ArmMode.AUTONOMOUS)
         self._hold: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
         self._last_target: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
-        self._previous_twists = np.zeros((len(self.arm_names), 6))
+        self._previous_twists = np.zeros((arms, 6))
         self._initialised = False
-        self.last_problem: tuple[tuple[Level, ...], VelocityBox] | None = None
-        """The hierarchy and box of the last solved tick (for benchmarks and diagnostics)."""
+        self._solved = False
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Run two ticks at the nominal posture and forget them: the compiled kernels load
+        (or compile, the first time on a machine) here rather than in the first real tick."""
+        self.tick(self.kinematics.nominal_posture)
+        self.tick(self.kinematics.nominal_posture)
+        self.solver.reset()
+        self._initialised = False
+        self._solved = False
+        self._previous_twists = np.zeros_like(self._previous_twists)
+
+    @property
+    def last_problem(self) -> tuple[tuple[Level, ...], VelocityBox] | None:
+        """A copy of the hierarchy and box of the last solved tick, on the solver's variable
+        (for benchmarks and diagnostics); None before the first one."""
+        if not self._solved:
+            return None
+        n_u = len(self._kept)
+        levels = tuple(
+            Level(name, eq_matrix=self._rows[a:b].copy(), eq_target=self._row_targets[a:b].copy())
+            for name, a, b in zip(_LEVEL_NAMES, self._offsets[:-1], self._offsets[1:],
+                                  strict=True)
+        )
+        box = self._box
+        return levels, VelocityBox(box[0, :n_u].copy(), box[1, :n_u].copy(), box[4].copy())
 
     def _head_only_joints(self) -> np.ndarray:
         """Joints that move the head camera but no end-effector (the head's pan and tilt)."""
@@ -198,108 +264,87 @@ class SharedController:
                     raise InputError(f"targets[{name!r}]", "expected an EndEffectorTarget")
 
         n_arms = len(self.arm_names)
-        problem = _reading_problem("q", q, (self.n,))
+        q_array, problem = _reading("q", q, (self.n,))
+        qdot_array = wrench_array = gaze_array = _EMPTY
         if problem is None and qdot is not None:
-            problem = _reading_problem("qdot", qdot, (self.n,))
+            qdot_array, problem = _reading("qdot", qdot, (self.n,))
         if problem is None and wrenches is not None:
-            problem = _reading_problem("wrenches", wrenches, (n_arms, 6))
+            wrench_array, problem = _reading("wrenches", wrenches, (n_arms, 6))
         if problem is None and gaze_target is not None:
-            problem = _reading_problem("gaze_target", gaze_target, (3,))
+            gaze_array, problem = _reading("gaze_target", gaze_target, (3,))
         if problem is not None:
             if strict:
                 field, _, message = problem.partition(": ")
                 raise InputError(field, message)
             return self._reject(problem, modes)
-
-        q_array = np.asarray(q, dtype=np.float64)
-        h = self._zero_wrenches if wrenches is None else np.asarray(wrenches, dtype=np.float64)
+        h = self._zero_wrenches if wrenches is None else wrench_array
 
         kin = self.kinematics
-        kin.update_unchecked(q_array)
         if not self._initialised:
+            if not np.isfinite(q_array).all():
+                return self._bad_reading("q", strict, modes)
+            kin.update_unchecked(q_array)
             self.reset(q_array)
-        poses = kin.tcp_poses()
-        jacobian = kin.tcp_jacobian(self._jacobian)
-        if qdot is None:
-            # v_p of Eq. 20: the twist commanded at the previous tick, J(q_{k-1}) q̇_{k-1}.
-            previous_twists = self._previous_twists
-        else:
-            previous_twists = (jacobian @ np.asarray(qdot, dtype=np.float64)).reshape(n_arms, 6)
+        kin.update_unchecked(q_array)  # q may not be finite: the assembly checks it
 
         # Mode changes: re-anchor an arm that comes back to autonomous at its current pose.
         if modes is not None:
             for name, mode in modes.items():
-                if mode is ArmMode.AUTONOMOUS and self._modes[name] is ArmMode.HAND_GUIDING:
-                    self._hold[name] = self._hold_target(poses[self.arm_names.index(name)])
+                if mode is _AUTONOMOUS and self._modes[name] is _HAND_GUIDING:
+                    pose = kin.site_pose(int(kin.tcp_site_ids[self.arm_names.index(name)]))
+                    if not np.isfinite(pose.position).all():
+                        return self._bad_reading("q", strict, modes)
+                    self._hold[name] = self._hold_target(pose)
                     self._last_target[name] = None
                 self._modes[name] = mode
-
-        box = self.joint_limits.box(q_array)
-        base = self.base
-        yaw = float(q_array[base.yaw_index]) if base is not None else 0.0
-        if base is not None:
-            lower, upper = base.reduce_box(box.lower, box.upper, yaw)
-        else:
-            lower, upper = box.lower, box.upper
-
-        arm_matrices = []
-        arm_targets = []
         for k, name in enumerate(self.arm_names):
-            rows_j = jacobian[6 * k : 6 * k + 6]
-            if self._modes[name] is ArmMode.HAND_GUIDING:
-                rows = self.hand_guiding.rows(rows_j, previous_twists[k], h[k])
-            else:
-                target = self._resolve_target(name, targets)
-                rows = self.admittance.rows(rows_j, poses[k], previous_twists[k], h[k], target)
-            arm_matrices.append(rows.matrix)
-            arm_targets.append(rows.target)
-        interaction = np.concatenate(arm_matrices)
-        if base is not None:
-            interaction = base.reduce_matrix(interaction, yaw)
-        levels = [
-            Level("interaction", eq_matrix=interaction, eq_target=np.concatenate(arm_targets))
-        ]
+            guided = self._modes[name] is _HAND_GUIDING
+            self._hand_guided[k] = guided
+            if not guided:
+                self._packed_targets[k] = self._resolve_target(name, targets).packed
 
-        posture_rows = self.posture.rows(q_array)
-        redundancy_matrix, redundancy_target = posture_rows.matrix, posture_rows.target
-        if gaze_target is not None and kin.head_camera_site_id is not None:
-            site = kin.head_camera_site_id
-            gaze_rows = self.gaze.rows(
-                kin.site_jacobian(site, self._gaze_jacobian),
-                kin.site_pose(site),
-                np.asarray(gaze_target, dtype=np.float64),
-            )
-            # The head's own joints leave the posture task to the gaze (no conflict there);
-            # the gaze outweighs the posture on the joints they share (torso, base yaw).
-            keep = self._posture_rows_with_gaze
-            weight = self.config.gaze_weight
-            redundancy_matrix = np.concatenate(
-                [weight * gaze_rows.matrix, posture_rows.matrix[keep]]
-            )
-            redundancy_target = np.concatenate(
-                [weight * gaze_rows.target, posture_rows.target[keep]]
-            )
-        if base is not None:
-            redundancy_matrix = base.reduce_matrix(redundancy_matrix, yaw)
-        levels.append(Level("redundancy", eq_matrix=redundancy_matrix, eq_target=redundancy_target))
-
-        self.last_problem = (tuple(levels), VelocityBox(lower, upper, box.relaxation))
-        result = self.solver.solve(levels, lower, upper)
-        u = np.minimum(np.maximum(result.x, lower), upper)
-        qdot_command = base.expand(u, yaw) if base is not None else u
-        failed = [r.name for r in result.levels if r.status is LevelStatus.SOLVER_FAILED]
-        status = ControlStatus.DEGRADED if failed else ControlStatus.OK
-        reason = f"solver failed at level(s) {', '.join(failed)}" if failed else ""
-        twists = (jacobian @ qdot_command).reshape(n_arms, 6)
+        # v_p of Eq. 20: J(q) q̇ from the measured q̇, else the twist commanded at the previous
+        # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
+        previous_twists = self._previous_twists if qdot is None else self._measured_twists
+        use_gaze = gaze_target is not None and self._head_site >= 0
+        full, head_full = kin.full_jacobians(head=use_gaze)
+        poses = np.empty((n_arms, 13))
+        m = assemble_hierarchy(
+            q_array, full, head_full, kin.dof_index, kin.site_xpos, kin.site_xmat,
+            kin.tcp_site_ids, self._head_site, h, qdot_array, previous_twists,
+            self._hand_guided, self._packed_targets, gaze_array if use_gaze else _EMPTY,
+            self._gain_rows, self._limit_rows, self.posture.nominal, self.posture.bounded,
+            self._posture_rows_with_gaze, self._scalars, self._base, self._kept,
+            self._jacobian, self._q_rows, self._rows, self._row_targets, self._box, poses,
+        )
+        if m < 0:
+            field = BAD_READING_FIELDS[m]
+            if field == "hierarchy":
+                return self._reject("hierarchy: a task row is not finite", modes)
+            return self._bad_reading(field, strict, modes)
+        self._offsets[2] = m
+        self._solved = True
+        n_u = len(self._kept)
+        box = self._box
+        result = self.solver.solve_stacked(
+            self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
+            box[0, :n_u], box[1, :n_u],
+        )
+        qdot_command = np.empty(self.n)
+        twists = np.empty((n_arms, 6))
+        command_from_solution(
+            result.x, q_array, self._base, self._kept, self._jacobian, qdot_command, twists
+        )
         self._previous_twists = twists
+        failed = [r.name for r in result.levels if r.status is _FAILED]
         return ControlOutput(
             qdot=qdot_command,
-            status=status,
-            reason=reason,
+            status=ControlStatus.DEGRADED if failed else ControlStatus.OK,
+            reason=f"solver failed at level(s) {', '.join(failed)}" if failed else "",
             modes=dict(self._modes),
-            tcp_poses=poses,
+            tcp_pose_array=poses[:, :12],
             tcp_twists=twists,
-            box_relaxation=float(box.relaxation.max()),
+            box_relaxation=float(poses[0, 12]),
             hqp=result,
         )
 
@@ -320,6 +365,13 @@ class SharedController:
             raise ConfigurationError("controller: reset() was not called")
         return hold
 
+    def _bad_reading(
+        self, field: str, strict: bool, modes: Mapping[str, ArmMode] | None
+    ) -> ControlOutput:
+        if strict:
+            raise InputError(field, "contains NaN or Inf")
+        return self._reject(f"{field}: contains NaN or Inf", modes)
+
     def _reject(self, reason: str, modes: Mapping[str, ArmMode] | None) -> ControlOutput:
         if modes is not None:
             self._modes.update(modes)
@@ -329,7 +381,7 @@ class SharedController:
             status=ControlStatus.INPUT_REJECTED,
             reason=reason,
             modes=dict(self._modes),
-            tcp_poses=(),
+            tcp_pose_array=np.zeros((0, 12)),
             tcp_twists=np.zeros((len(self.arm_names), 6)),
             box_relaxation=0.0,
             hqp=None,

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import Enum
+from typing import NamedTuple
 
 from vendemmia.hqp import HqpResult
 from vendemmia.robot.kinematics import Pose
@@ -22,8 +22,7 @@ class ControlStatus(Enum):
     """A reading was malformed (NaN, Inf, wrong shape): the command is zero velocity."""
 
 
-@dataclass(frozen=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """The joint-velocity command of one tick and why it is what it is.
 
     Attributes:
@@ -31,7 +30,9 @@ class ControlOutput:
         status: see :class:`ControlStatus`.
         reason: empty when OK; otherwise what went wrong (names the bad field or level).
         modes: the mode of every arm during this tick.
-        tcp_poses: TCP poses at this tick's q (empty when the input was rejected).
+        tcp_pose_array: per arm the TCP pose at this tick's q, (arms, 12): position (m) and
+            rotation (row-major, frame → world), world frame; no rows when the input was
+            rejected. :attr:`tcp_poses` gives them as :class:`Pose` s.
         tcp_twists: predicted TCP twists J q̇ (arms×6, [m/s; rad/s], world frame).
         box_relaxation: largest amount (rad/s or m/s) by which a CBF bound had to be moved to
             fit the velocity limits (non-zero only while a joint is outside its range).
@@ -42,7 +43,7 @@ class ControlOutput:
     status: ControlStatus
     reason: str
     modes: dict[str, ArmMode]
-    tcp_poses: tuple[Pose, ...]
+    tcp_pose_array: FloatArray
     tcp_twists: FloatArray
     box_relaxation: float
     hqp: HqpResult | None
@@ -51,3 +52,8 @@ class ControlOutput:
     def ok(self) -> bool:
         """True when the tick solved every level."""
         return self.status is ControlStatus.OK
+
+    @property
+    def tcp_poses(self) -> tuple[Pose, ...]:
+        """The TCP poses at this tick's q (empty when the input was rejected)."""
+        return tuple(Pose(p[:3], p[3:12].reshape(3, 3)) for p in self.tcp_pose_array)

@@ -53,10 +53,18 @@ from collections.abc import Sequence
 from time import perf_counter
 
 import daqp
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
 from vendemmia.errors import InputError
+from vendemmia.hqp.active_set import (
+    AT_LOWER,
+    AT_UPPER,
+    FREE,
+    MIN_RELATIVE_EPS,
+    certify_equality_cascade,
+)
 from vendemmia.hqp.level import Level
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
 from vendemmia.validation import FloatArray, as_positive
@@ -68,8 +76,6 @@ _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
 _DAQP_INF = 1e30  # DAQP takes bounds at or beyond ±1e30 as absent
 # 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
-_PLUS_DAQP_INF = np.array(_DAQP_INF)
-_MINUS_DAQP_INF = np.array(-_DAQP_INF)
 _TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
 # A held inequality band narrower than this (normalised) gets stiffness like an equality row:
 # the stiffness then changes the cost by at most ½(1e-6)² per row.
@@ -84,7 +90,26 @@ _CALM_SOLVES = 50
 # raises it to 3e-6 times the largest curvature anyway.
 _EPS_PROX = 1e-6
 _STRONG_EPS_PROX = 1e-3  # the last resort
-_MIN_RELATIVE_EPS = 3e-11  # Tikhonov weight relative to a level's mean curvature, at least
+_MIN_RELATIVE_EPS = MIN_RELATIVE_EPS  # Tikhonov weight relative to the mean curvature, at least
+
+
+@nb.njit(cache=True, nogil=True)
+def _clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
+               out_upper: FloatArray) -> bool:
+    """Copy the box with infinities as DAQP's ±1e30; False unless ``lower ≤ upper`` holds
+    everywhere, which also rejects NaN, lower = +inf and upper = −inf (a clamped ±1e30 cannot
+    reach an infinity on the wrong side)."""
+    ok = True
+    for j in range(lower.shape[0]):
+        lo = lower[j]
+        hi = upper[j]
+        ok &= lo <= hi  # False for NaN
+        lo = max(lo, -_DAQP_INF)  # only ever raised: lower = +inf stays +inf
+        hi = min(hi, _DAQP_INF)
+        ok &= lo <= hi
+        out_lower[j] = lo
+        out_upper[j] = hi
+    return ok
 
 
 class _Workspace:
@@ -199,6 +224,11 @@ class HierarchicalSolver:
         self._strong_proximal_settings = {**self._settings, "eps_prox": _STRONG_EPS_PROX}
         self._workspaces: list[_Workspace] = []
         self._grow(4 * self.n)
+        # The active sets of the last all-equality solve, per level (see _certify).
+        self._guess = np.zeros((0, self.n), dtype=np.int8)
+        self._offsets = np.zeros(1, dtype=np.int64)
+        self._x_levels = np.empty((0, self.n))
+        self._norms2 = np.empty((0, 2))
 
     def _grow(self, rows: int) -> None:
         """Size the store of held rows for ``rows`` rows. The bound vectors start with the
@@ -211,10 +241,14 @@ class HierarchicalSolver:
         self._bl = np.empty(self.n + rows)
         self._bu = np.empty(self.n + rows)
         self._ones = np.ones(self.n)
+        self._stacked_rows = np.empty((rows, self.n))
+        self._stacked_targets = np.empty(rows)
 
     def reset(self) -> None:
-        """Drop every DAQP workspace: the next solve starts from scratch (no warm start)."""
+        """Drop every DAQP workspace and the remembered active sets: the next solve starts
+        from scratch (no warm start)."""
         self._workspaces.clear()
+        self._guess = np.zeros((0, self.n), dtype=np.int8)
 
     def solve(self, levels: Sequence[Level], lower: ArrayLike, upper: ArrayLike) -> HqpResult:
         """Solve the hierarchy ``levels`` (highest priority first) under ``lower ≤ x ≤ upper``.
@@ -250,13 +284,20 @@ class HierarchicalSolver:
         # While no inequality row is held, the held rows are the stiff rows: share the store.
         shared = not any(level._m_ineq for level in levels[:-1])
         stiff = held if shared else self._stiff
-        # Copy the box in front of the bound vectors, infinities as DAQP's ±1e30. A single
-        # comparison then rejects NaN (it compares False), crossed bounds, lower = +inf and
-        # upper = -inf (a clamped ±1e30 cannot reach an infinity on the wrong side).
-        box_lo = np.maximum(lo, _MINUS_DAQP_INF, out=bl[:n])
-        box_hi = np.minimum(hi, _PLUS_DAQP_INF, out=bu[:n])
-        if np.count_nonzero(box_lo <= box_hi) != n:
+        # Copy the box in front of the bound vectors, infinities as DAQP's ±1e30.
+        box_lo, box_hi = bl[:n], bu[:n]
+        if not _clamp_box(lo, hi, box_lo, box_hi):
             self._reject_box(lo, hi)
+        # An all-equality hierarchy whose active sets have not changed since the last solve
+        # needs no QP: check them exactly (see vendemmia.hqp.active_set).
+        equality_only = shared and not levels[-1]._m_ineq if levels else False
+        if equality_only:
+            certified = self._certify_levels(levels, box_lo, box_hi)
+            if certified is not None:
+                return certified
+            guess = self._guess
+            if guess.shape[0] != len(levels):
+                guess = self._guess = np.zeros((len(levels), n), dtype=np.int8)
         workspaces = self._workspaces
         while len(workspaces) < len(levels):
             workspaces.append(_Workspace())
@@ -336,9 +377,11 @@ class HierarchicalSolver:
             else:  # no constraint rows: DAQP fails to update an empty matrix
                 flag = model.update(H=H, f=f, bupper=bu[:end], blower=bl[:end])
             iterations = 0
+            lam = None
             if flag >= 0:
                 z, _, flag, info = model.solve()
                 iterations = info["iterations"]
+                lam = info["lam"]
 
             # The slack of the level at the new iterate. A NaN or an Inf anywhere in x
             # reaches every product with a row, so a finite slack certifies a finite x.
@@ -367,6 +410,19 @@ class HierarchicalSolver:
                 if retry is not None:
                     failed = False
                     x_new, ax, eq2, w, in2, iterations = retry
+                    lam = None
+            if equality_only:
+                # Remember which bounds this level's solution sits on, for the next solve.
+                state = guess[index]
+                if failed:
+                    state[:] = FREE
+                elif lam is not None:
+                    bound_lam = lam[:n]
+                    np.sign(bound_lam, out=state, casting="unsafe")
+                else:
+                    state[:] = FREE
+                    state[x_new >= box_hi] = AT_UPPER
+                    state[x_new <= box_lo] = AT_LOWER
             elapsed = perf_counter() - start
             if failed:
                 if x is None:
@@ -449,6 +505,95 @@ class HierarchicalSolver:
         if x is None:  # no levels at all
             x = np.minimum(np.maximum(0.0, box_lo), box_hi)
         return HqpResult(x, tuple(reports))
+
+    def solve_stacked(
+        self,
+        rows: FloatArray,
+        targets: FloatArray,
+        offsets: np.ndarray,
+        names: Sequence[str],
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> HqpResult:
+        """Solve an all-equality hierarchy given as stacked rows, for a caller that built
+        them itself (a control tick): level ``i`` is ``rows[offsets[i]:offsets[i + 1]] x =
+        targets[...]``, called ``names[i]``; ``offsets`` is an int64 array of h + 1 entries.
+
+        The arrays must be finite float64 with ``n`` columns, the box as in :meth:`solve`
+        (it is checked). The same solution as :meth:`solve` on the same levels; the levels
+        are built (and validated) only when the active-set check does not settle it.
+        """
+        n = self.n
+        lo = self._box("lower", lower)
+        hi = self._box("upper", upper)
+        box_lo, box_hi = self._bl[:n], self._bu[:n]
+        if not _clamp_box(lo, hi, box_lo, box_hi):
+            self._reject_box(lo, hi)
+        result = self._certify(rows, targets, offsets, names, box_lo, box_hi)
+        if result is not None:
+            return result
+        levels = [
+            Level(name, eq_matrix=rows[a:b], eq_target=targets[a:b])
+            for name, a, b in zip(names, offsets[:-1].tolist(), offsets[1:].tolist(), strict=True)
+        ]
+        return self.solve(levels, lo, hi)
+
+    def _certify_levels(
+        self, levels: Sequence[Level], box_lo: FloatArray, box_hi: FloatArray
+    ) -> HqpResult | None:
+        """:meth:`_certify` for Level objects (stacked into the solver's buffers)."""
+        h = len(levels)
+        if self._guess.shape[0] != h:
+            return None
+        rows = self._stacked_rows
+        targets = self._stacked_targets
+        if self._offsets.shape[0] != h + 1:
+            self._offsets = np.zeros(h + 1, dtype=np.int64)
+        offsets = self._offsets
+        m = 0
+        for index, level in enumerate(levels):
+            m_e = level._m_eq
+            rows[m : m + m_e] = level.eq_matrix
+            targets[m : m + m_e] = level.eq_target
+            m += m_e
+            offsets[index + 1] = m
+        names = [level.name for level in levels]
+        return self._certify(rows[:m], targets[:m], offsets, names, box_lo, box_hi)
+
+    def _certify(
+        self,
+        rows: FloatArray,
+        targets: FloatArray,
+        offsets: np.ndarray,
+        names: Sequence[str],
+        box_lo: FloatArray,
+        box_hi: FloatArray,
+    ) -> HqpResult | None:
+        """The solution of an all-equality hierarchy if the active sets of the last solve
+        still hold at every level (checked exactly, see :mod:`vendemmia.hqp.active_set`),
+        else None."""
+        h = len(names)
+        if self._guess.shape[0] != h:
+            return None
+        if self._x_levels.shape[0] != h:
+            self._x_levels = np.empty((h, self.n))
+            self._norms2 = np.empty((h, 2))
+        start = perf_counter()
+        done = certify_equality_cascade(
+            rows, targets, offsets, self.regularization, box_lo, box_hi,
+            self._guess, self._x_levels, self._norms2,
+        )
+        elapsed = (perf_counter() - start) / h
+        if done < h:
+            return None
+        slack_tol = self.slack_tolerance
+        reports = []
+        for name, (eq2, value2) in zip(names, self._norms2.tolist(), strict=True):
+            slack = math.sqrt(eq2)
+            relaxed = slack > slack_tol and slack > slack_tol * (1.0 + math.sqrt(value2))
+            status = _RELAXED if relaxed else _OPTIMAL
+            reports.append(LevelReport(name, status, slack, slack, 0.0, 0, elapsed))
+        return HqpResult(self._x_levels[h - 1].copy(), tuple(reports))
 
     def _recover(
         self,

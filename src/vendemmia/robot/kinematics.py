@@ -100,12 +100,13 @@ class Kinematics:
                 raise ConfigurationError(f"joints: {name!r} must be a hinge or a slide")
             joint_ids.append(jid)
         self.joint_ids = np.array(joint_ids, dtype=int)
-        self.qpos_index = model.jnt_qposadr[self.joint_ids].astype(int)
-        self.dof_index = model.jnt_dofadr[self.joint_ids].astype(int)
+        self.qpos_index = model.jnt_qposadr[self.joint_ids].astype(np.int64)
+        self.dof_index = model.jnt_dofadr[self.joint_ids].astype(np.int64)
         self.n = len(joint_ids)
 
         self.tcp_site_ids = np.array(
-            [self.site_id(arm.tcp_site, "arms.tcp_site") for arm in description.arms], dtype=int
+            [self.site_id(arm.tcp_site, "arms.tcp_site") for arm in description.arms],
+            dtype=np.int64,
         )
         self._tcp_sites = [int(s) for s in self.tcp_site_ids]
         self.head_camera_site_id = (
@@ -144,6 +145,20 @@ class Kinematics:
         # into contiguous row blocks, and one gather selects the controlled columns.
         self._jac_full = np.zeros((6 * len(self.tcp_site_ids), model.nv))
         self._jac_site = np.zeros((6, model.nv))
+        # Views made once: MjData's attributes and slices build new array objects per access.
+        self._jac_views = [
+            (self._jac_full[6 * k : 6 * k + 3], self._jac_full[6 * k + 3 : 6 * k + 6], sid)
+            for k, sid in enumerate(self._tcp_sites)
+        ]
+        self._jac_site_views = (self._jac_site[:3], self._jac_site[3:])
+        self._qpos = self.data.qpos
+        self.site_xpos = self.data.site_xpos
+        """Positions of all sites (nsite × 3, m, world frame) at the last :meth:`update`."""
+        self.site_xmat = self.data.site_xmat
+        """Orientations of all sites (nsite × 9, row-major frame → world)."""
+        first = int(self.qpos_index[0]) if self.n else 0
+        contiguous = np.array_equal(self.qpos_index, np.arange(first, first + self.n))
+        self._qpos_slot = slice(first, first + self.n) if contiguous else self.qpos_index
 
     def site_id(self, name: str, field: str = "site") -> int:
         """Return the id of site ``name``; raise ConfigurationError naming ``field`` if absent."""
@@ -158,14 +173,14 @@ class Kinematics:
 
     def update_unchecked(self, q: FloatArray) -> None:
         """As :meth:`update`, for a ``q`` already known to be a finite float64 (n,) array."""
-        self.data.qpos[self.qpos_index] = q
+        self._qpos[self._qpos_slot] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
 
     def site_pose(self, site_id: int) -> Pose:
         """Pose of a site in the world frame, at the last :meth:`update`."""
         return Pose(
-            self.data.site_xpos[site_id].copy(), self.data.site_xmat[site_id].reshape(3, 3).copy()
+            self.site_xpos[site_id].copy(), self.site_xmat[site_id].reshape(3, 3).copy()
         )
 
     def tcp_poses(self) -> tuple[Pose, ...]:
@@ -175,19 +190,26 @@ class Kinematics:
     def site_jacobian(self, site_id: int, out: FloatArray | None = None) -> FloatArray:
         """The 6×n Jacobian [linear; angular] of a site, columns in controlled-joint order."""
         full = self._jac_site
-        mujoco.mj_jacSite(self.model, self.data, full[:3], full[3:], site_id)
+        mujoco.mj_jacSite(self.model, self.data, *self._jac_site_views, site_id)
         if out is None:
             return full[:, self.dof_index]
         out[:] = full[:, self.dof_index]
         return out
 
+    def full_jacobians(self, head: bool = False) -> tuple[FloatArray, FloatArray]:
+        """The TCP Jacobians (6·arms × nv) and, with ``head``, the head camera site's (6 × nv)
+        over all of the model's dofs, at the last :meth:`update`. The arrays are buffers
+        reused by the next call; columns follow the model's dofs (see :attr:`dof_index`)."""
+        model, data = self.model, self.data
+        for linear, angular, sid in self._jac_views:
+            mujoco.mj_jacSite(model, data, linear, angular, sid)
+        if head and self.head_camera_site_id is not None:
+            mujoco.mj_jacSite(model, data, *self._jac_site_views, self.head_camera_site_id)
+        return self._jac_full, self._jac_site
+
     def tcp_jacobian(self, out: FloatArray | None = None) -> FloatArray:
         """The stacked end-effector Jacobian of Eq. 1–2: (6·arms)×n, rows arm by arm."""
-        full = self._jac_full
-        for k, sid in enumerate(self._tcp_sites):
-            mujoco.mj_jacSite(
-                self.model, self.data, full[6 * k : 6 * k + 3], full[6 * k + 3 : 6 * k + 6], sid
-            )
+        full, _ = self.full_jacobians()
         if out is None:
             return full[:, self.dof_index]
         out[:] = full[:, self.dof_index]

@@ -21,11 +21,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
 from vendemmia.errors import ConfigurationError
-from vendemmia.geometry import rotation_log
+from vendemmia.geometry import rotation_error_into, rotation_log
 from vendemmia.robot.kinematics import Pose
 from vendemmia.tasks.rows import EqualityRows
 from vendemmia.types import EndEffectorTarget
@@ -77,6 +78,42 @@ class AdmittanceGains:
         return cls(m, d, k)
 
 
+@nb.njit(cache=True, nogil=True)
+def admittance_target_into(
+    position: FloatArray,
+    rotation: FloatArray,
+    target: FloatArray,
+    previous_twist: FloatArray,
+    wrench: FloatArray,
+    mass: FloatArray,
+    inertia_rate: FloatArray,
+    damping: FloatArray,
+    stiffness: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Write the right-hand side of Eq. 24 into ``out`` (6,):
+    ``K_M a_d + (K_M/Ts) v_p + K_D v_d + K_P x̃ − h``.
+
+    Args:
+        position, rotation: the TCP pose (m; 3×3 frame → world).
+        target: the packed sample (see :attr:`vendemmia.types.EndEffectorTarget.packed`).
+        previous_twist: v_p (m/s, rad/s); wrench: h (N, N·m), world frame.
+        mass, inertia_rate, damping, stiffness: K_M, K_M/Ts, K_D, K_P (diagonals, 6 each).
+    """
+    error = np.empty(6)
+    for i in range(3):
+        error[i] = target[i] - position[i]
+    rotation_error_into(target[3:12], rotation, error[3:])
+    for i in range(6):
+        out[i] = (
+            mass[i] * target[18 + i]
+            + inertia_rate[i] * previous_twist[i]
+            + damping[i] * target[12 + i]
+            + stiffness[i] * error[i]
+            - wrench[i]
+        )
+
+
 class AdmittanceTask:
     """Admittance rows (Eq. 24) for one end-effector.
 
@@ -88,8 +125,10 @@ class AdmittanceTask:
     def __init__(self, dt: float, gains: AdmittanceGains | None = None) -> None:
         self.dt = as_positive("dt", dt)
         self.gains = gains if gains is not None else AdmittanceGains()
-        self._inertia_rate = self.gains.mass / self.dt  # K_M / Ts
-        self._row_scale = self._inertia_rate + self.gains.damping  # K_M/Ts + K_D
+        self.inertia_rate = self.gains.mass / self.dt
+        """K_M / Ts (6,)."""
+        self.row_scale = self.inertia_rate + self.gains.damping
+        """K_M / Ts + K_D (6,): the rows of Eq. 24 are ``row_scale · J``."""
 
     def rows(
         self,
@@ -109,17 +148,20 @@ class AdmittanceTask:
             target: the desired sample x_d, v_d, a_d.
         """
         g = self.gains
-        error = np.empty(6)
-        error[:3] = target.position - pose.position
-        error[3:] = rotation_log(target.rotation @ pose.rotation.T)
-        target_rhs = (
-            g.mass * target.acceleration
-            + self._inertia_rate * previous_twist
-            + g.damping * target.twist
-            + g.stiffness * error
-            - wrench
+        target_rhs = np.empty(6)
+        admittance_target_into(
+            pose.position,
+            pose.rotation,
+            target.packed,
+            np.asarray(previous_twist, dtype=np.float64),
+            np.asarray(wrench, dtype=np.float64),
+            g.mass,
+            self.inertia_rate,
+            g.damping,
+            g.stiffness,
+            target_rhs,
         )
-        return EqualityRows(self._row_scale[:, None] * jacobian, target_rhs)
+        return EqualityRows(self.row_scale[:, None] * jacobian, target_rhs)
 
     def pose_error(self, pose: Pose, target: EndEffectorTarget) -> FloatArray:
         """x̃ = x_d ⊖ x (Eq. 16): [position error (m); rotation vector (rad)]."""

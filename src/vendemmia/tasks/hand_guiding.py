@@ -12,9 +12,21 @@ released. Twists and wrenches are [linear; angular] in the world frame at the TC
 
 from __future__ import annotations
 
+import numba as nb
+import numpy as np
+
 from vendemmia.tasks.admittance import AdmittanceGains
 from vendemmia.tasks.rows import EqualityRows
 from vendemmia.validation import FloatArray, as_positive
+
+
+@nb.njit(cache=True, nogil=True)
+def hand_guiding_target_into(
+    previous_twist: FloatArray, wrench: FloatArray, inertia_rate: FloatArray, out: FloatArray
+) -> None:
+    """Write the right-hand side of Eq. 25, ``(K_M/Ts) v_p − h``, into ``out`` (6,)."""
+    for i in range(6):
+        out[i] = inertia_rate[i] * previous_twist[i] - wrench[i]
 
 
 class HandGuidingTask:
@@ -28,13 +40,20 @@ class HandGuidingTask:
     def __init__(self, dt: float, gains: AdmittanceGains | None = None) -> None:
         self.dt = as_positive("dt", dt)
         self.gains = gains if gains is not None else AdmittanceGains()
-        self._inertia_rate = self.gains.mass / self.dt
-        self._row_scale = self._inertia_rate + self.gains.damping
+        self.inertia_rate = self.gains.mass / self.dt
+        """K_M / Ts (6,)."""
+        self.row_scale = self.inertia_rate + self.gains.damping
+        """K_M / Ts + K_D (6,): the rows of Eq. 25 are ``row_scale · J``."""
 
     def rows(
         self, jacobian: FloatArray, previous_twist: FloatArray, wrench: FloatArray
     ) -> EqualityRows:
         """The six rows of Eq. 25 given J (6×n), v_p (6,) and h (6,)."""
-        return EqualityRows(
-            self._row_scale[:, None] * jacobian, self._inertia_rate * previous_twist - wrench
+        target = np.empty(6)
+        hand_guiding_target_into(
+            np.asarray(previous_twist, dtype=np.float64),
+            np.asarray(wrench, dtype=np.float64),
+            self.inertia_rate,
+            target,
         )
+        return EqualityRows(self.row_scale[:, None] * jacobian, target)

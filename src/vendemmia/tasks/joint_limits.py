@@ -16,6 +16,7 @@ crosses a limit: q_max − q_{k+1} ≥ (1 − φ Ts)(q_max − q_k).
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -23,6 +24,32 @@ from vendemmia.errors import ConfigurationError
 from vendemmia.robot.kinematics import JointLimits
 from vendemmia.tasks.rows import VelocityBox
 from vendemmia.validation import FloatArray, as_positive, as_vector
+
+
+@nb.njit(cache=True, nogil=True)
+def cbf_box_into(
+    q: FloatArray,
+    position_lower: FloatArray,
+    position_upper: FloatArray,
+    velocity_lower: FloatArray,
+    velocity_upper: FloatArray,
+    gain: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    relaxation: FloatArray,
+) -> None:
+    """Write the box of Eq. 11–12 for joint positions ``q`` into ``lower`` and ``upper``
+    (rad/s or m/s), and into ``relaxation`` how far each CBF bound had to move to fit inside
+    the velocity limits. ``q`` must be finite: an unbounded joint then gives ±inf, never NaN.
+    """
+    for j in range(q.shape[0]):
+        vel_lo = velocity_lower[j]
+        vel_hi = velocity_upper[j]
+        cbf_lo = -gain[j] * (q[j] - position_lower[j])
+        cbf_hi = gain[j] * (position_upper[j] - q[j])
+        lower[j] = min(max(cbf_lo, vel_lo), vel_hi)
+        upper[j] = min(max(cbf_hi, vel_lo), vel_hi)
+        relaxation[j] = max(0.0, vel_lo - cbf_hi) + max(0.0, cbf_lo - vel_hi)
 
 
 class JointLimitsTask:
@@ -53,12 +80,17 @@ class JointLimitsTask:
     def box(self, q: FloatArray) -> VelocityBox:
         """The velocity box for the current joint positions ``q`` (rad or m)."""
         lim = self.limits
-        # q is finite, so an unbounded joint gives ±inf here (never NaN).
-        cbf_lower = -self.gain * (q - lim.position_lower)
-        cbf_upper = self.gain * (lim.position_upper - q)
-        lower = np.minimum(np.maximum(cbf_lower, lim.velocity_lower), lim.velocity_upper)
-        upper = np.minimum(np.maximum(cbf_upper, lim.velocity_lower), lim.velocity_upper)
-        relaxation = np.maximum(0.0, lim.velocity_lower - cbf_upper) + np.maximum(
-            0.0, cbf_lower - lim.velocity_upper
+        n = len(lim.position_lower)
+        lower, upper, relaxation = np.empty(n), np.empty(n), np.empty(n)
+        cbf_box_into(
+            np.asarray(q, dtype=np.float64),
+            lim.position_lower,
+            lim.position_upper,
+            lim.velocity_lower,
+            lim.velocity_upper,
+            self.gain,
+            lower,
+            upper,
+            relaxation,
         )
         return VelocityBox(lower, upper, relaxation)

@@ -1,0 +1,225 @@
+"""The compiled part of the control tick: the hierarchy's rows from the robot's kinematics.
+
+:func:`assemble_hierarchy` builds, for one tick, what :class:`~vendemmia.control.SharedController`
+hands the solver: the velocity box and two levels of equality rows, in the solver's variable
+u (q̇ itself, or q̇ with the tracked base's (ẋ, ẏ) folded into one forward speed):
+
+    box:          CBF joint limits ∩ velocity limits (Eq. 9–12), then reduced to u
+    interaction:  per arm, (K_M/Ts + K_D) J q̇ = admittance (Eq. 24) or hand-guiding (Eq. 25)
+    redundancy:   the weighted head gaze (when a point is given) and the posture
+
+Each task's arithmetic lives in its own module (:mod:`vendemmia.tasks`) as a compiled
+function that the task's class uses too; this module only gathers the inputs and places the
+rows. :func:`command_from_solution` maps the solution back to q̇ and the TCP twists J q̇.
+Everything is written into buffers that the controller preallocates.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from vendemmia.tasks.admittance import admittance_target_into
+from vendemmia.tasks.gaze import gaze_rows_into
+from vendemmia.tasks.hand_guiding import hand_guiding_target_into
+from vendemmia.tasks.joint_limits import cbf_box_into
+from vendemmia.tasks.planar_base import expand_into, reduce_box_into, reduce_columns_into
+from vendemmia.tasks.posture import posture_target_into
+from vendemmia.validation import FloatArray
+
+__all__ = ["BAD_READING_FIELDS", "BASE_NONE", "assemble_hierarchy", "command_from_solution"]
+
+#: ``base[0]`` when the robot has no planar base (u is q̇ itself).
+BASE_NONE = -1
+#: What a negative return value of :func:`assemble_hierarchy` says is not finite.
+BAD_READING_FIELDS = {-1: "hierarchy", -2: "q", -3: "qdot", -4: "wrenches", -5: "gaze_target"}
+
+
+@nb.njit(cache=True, nogil=True)
+def _finite(array: FloatArray) -> bool:
+    for value in array.flat:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def _to_u(matrix: FloatArray, base: np.ndarray, kept: np.ndarray, yaw: float,
+          out: FloatArray) -> None:
+    """Rows on q̇ as rows on u, into ``out``."""
+    if base[0] == BASE_NONE:
+        out[:, :] = matrix
+    else:
+        reduce_columns_into(matrix, kept, base[0], base[1], base[3], yaw, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def assemble_hierarchy(
+    q: FloatArray,
+    jacobian_full: FloatArray,
+    head_jacobian_full: FloatArray,
+    dof_index: np.ndarray,
+    site_xpos: FloatArray,
+    site_xmat: FloatArray,
+    tcp_sites: np.ndarray,
+    head_site: int,
+    wrenches: FloatArray,
+    qdot: FloatArray,
+    previous_twists: FloatArray,
+    hand_guided: np.ndarray,
+    targets: FloatArray,
+    gaze_target: FloatArray,
+    gains: FloatArray,
+    limits: FloatArray,
+    nominal: FloatArray,
+    bounded: np.ndarray,
+    posture_rows: np.ndarray,
+    scalars: FloatArray,
+    base: np.ndarray,
+    kept: np.ndarray,
+    jacobian: FloatArray,
+    q_rows: FloatArray,
+    rows: FloatArray,
+    row_targets: FloatArray,
+    box: FloatArray,
+    poses: FloatArray,
+) -> int:
+    """Assemble one tick's hierarchy; return its number of rows, or a negative code when a
+    reading or a row is not finite (see :data:`BAD_READING_FIELDS`).
+
+    Args:
+        q: joint positions (rad or m), controlled-joint order (n,), finite.
+        jacobian_full: the TCP Jacobians over all of the model's dofs, (6·arms, nv), rows
+            [linear; angular] per arm, world frame; head_jacobian_full: the head camera
+            site's (6, nv) (read only when a gaze point is given).
+        dof_index: the model dof of every controlled joint (n,).
+        site_xpos, site_xmat: MuJoCo's site positions (nsite, 3) and orientations (nsite, 9).
+        tcp_sites: site id of every arm's TCP; head_site: the head camera's site id.
+        wrenches: h per arm (arms, 6) [N; N·m], world frame, about the TCP.
+        qdot: measured joint velocities (n,), or an empty array: then ``previous_twists``
+            (arms, 6) is v_p; otherwise v_p = J q̇ is written into ``previous_twists``.
+        hand_guided: per arm 1 in hand-guiding mode (Eq. 25), 0 autonomous (Eq. 24).
+        targets: per arm the packed sample (arms, 24) (see EndEffectorTarget.packed).
+        gaze_target: the point for the head camera (3,) (m), or an empty array for none.
+        gains: rows K_M, K_M/Ts, K_D, K_P, K_M/Ts + K_D (5, 6).
+        limits: rows q_min, q_max, q̇_min, q̇_max, φ (5, n).
+        nominal, bounded: the posture q_nom (n,) and the joints with a finite range.
+        posture_rows: the joints that keep a posture row when the gaze is active.
+        scalars: [posture gain k, gaze gain, gaze weight].
+        base: [x, y, yaw, forward] indices of a planar base (x = BASE_NONE: none).
+        kept: the columns of q̇ kept in u (n_u,).
+        jacobian: out, the controlled-joint TCP Jacobian (6·arms, n).
+        q_rows: scratch (≥ 2 + n, n).
+        rows, row_targets: out, the levels' rows on u and their targets, stacked:
+            interaction first (6·arms rows), then redundancy.
+        box: out (5, n): rows lower, upper on u (first n_u entries), the CBF box on q̇
+            (lower, upper) and the relaxation of each CBF bound (Eq. 12).
+        poses: out (arms, 13): per arm the TCP position (3) and rotation (9, row-major), and
+            in the last column of the first row the largest CBF relaxation.
+    """
+    if not _finite(q):
+        return -2
+    if not _finite(qdot):
+        return -3
+    if not _finite(wrenches):
+        return -4
+    if not _finite(gaze_target):
+        return -5
+    n = q.shape[0]
+    arms = tcp_sites.shape[0]
+    yaw = q[base[2]] if base[0] != BASE_NONE else 0.0
+    for r in range(6 * arms):
+        for j in range(n):
+            jacobian[r, j] = jacobian_full[r, dof_index[j]]
+    if qdot.shape[0] == n:
+        for r in range(6 * arms):
+            s = 0.0
+            for j in range(n):
+                s += jacobian[r, j] * qdot[j]
+            previous_twists[r // 6, r % 6] = s
+
+    # Interaction: per arm 6 rows (K_M/Ts + K_D) J and the target of Eq. 24 or Eq. 25.
+    row_scale = gains[4]
+    for k in range(arms):
+        site = tcp_sites[k]
+        poses[k, :3] = site_xpos[site]
+        poses[k, 3:12] = site_xmat[site]
+        out = row_targets[6 * k : 6 * k + 6]
+        if hand_guided[k]:
+            hand_guiding_target_into(previous_twists[k], wrenches[k], gains[1], out)
+        else:
+            admittance_target_into(
+                site_xpos[site], site_xmat[site].reshape(3, 3), targets[k],
+                previous_twists[k], wrenches[k], gains[0], gains[1], gains[2], gains[3], out,
+            )
+        for i in range(6):
+            for j in range(n):
+                q_rows[i, j] = row_scale[i] * jacobian[6 * k + i, j]
+        _to_u(q_rows[:6], base, kept, yaw, rows[6 * k : 6 * k + 6])
+
+    # Redundancy: the weighted gaze (2 rows), then the posture (identity rows).
+    m = 6 * arms
+    m_q = 0
+    targets_q = np.empty(n)
+    posture_target_into(q, nominal, bounded, scalars[0], targets_q)
+    if gaze_target.shape[0] == 3:
+        head_angular = np.empty((3, n))
+        for i in range(3):
+            for j in range(n):
+                head_angular[i, j] = head_jacobian_full[3 + i, dof_index[j]]
+        gaze_rows_into(
+            head_angular, site_xpos[head_site], site_xmat[head_site].reshape(3, 3),
+            gaze_target, scalars[1], scalars[2], q_rows[:2], row_targets[m : m + 2],
+        )
+        m_q = 2
+        for a in range(posture_rows.shape[0]):
+            j = posture_rows[a]
+            q_rows[m_q, :] = 0.0
+            q_rows[m_q, j] = 1.0
+            row_targets[m + m_q] = targets_q[j]
+            m_q += 1
+    else:
+        for j in range(n):
+            q_rows[m_q, :] = 0.0
+            q_rows[m_q, j] = 1.0
+            row_targets[m + m_q] = targets_q[j]
+            m_q += 1
+    _to_u(q_rows[:m_q], base, kept, yaw, rows[m : m + m_q])
+    m += m_q
+
+    # The box on q̇, then on u.
+    cbf_box_into(q, limits[0], limits[1], limits[2], limits[3], limits[4], box[2], box[3],
+                 box[4])
+    if base[0] == BASE_NONE:
+        box[0, :] = box[2]
+        box[1, :] = box[3]
+    else:
+        reduce_box_into(box[2], box[3], kept, base[0], base[1], base[3], yaw, box[0], box[1])
+    poses[0, 12] = box[4].max()
+
+    n_u = rows.shape[1]
+    for r in range(m):
+        if not np.isfinite(row_targets[r]):
+            return -1
+        for j in range(n_u):
+            if not np.isfinite(rows[r, j]):
+                return -1
+    return m
+
+
+@nb.njit(cache=True, nogil=True)
+def command_from_solution(
+    u: FloatArray, q: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
+    qdot: FloatArray, twists: FloatArray,
+) -> None:
+    """Write q̇ = T u (n,) and the TCP twists J q̇ (arms, 6) for the solution u."""
+    if base[0] == BASE_NONE:
+        qdot[:] = u
+    else:
+        expand_into(u, kept, base[0], base[1], base[3], q[base[2]], qdot)
+    n = qdot.shape[0]
+    for r in range(jacobian.shape[0]):
+        s = 0.0
+        for j in range(n):
+            s += jacobian[r, j] * qdot[j]
+        twists[r // 6, r % 6] = s

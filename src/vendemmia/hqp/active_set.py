@@ -1,0 +1,413 @@
+"""Exact check of a guessed active set for an all-equality hierarchy under a box (Eq. 4).
+
+In a control loop the hierarchy changes little from one tick to the next, and so does the set
+of joints that sit on their velocity bounds at each level of the cascade. Given, per level, a
+guess of that set (from the previous tick), the level's QP
+
+    min_x  ½‖A_i x − b_i‖² + ½ε_i‖x‖²
+    s.t.   E x = e                        (the rows of the levels above, held at their values)
+           x_j = lo_j or hi_j, j guessed active;   lo ≤ x ≤ hi
+
+reduces to one linear KKT system on the free variables, solved here with two Cholesky
+factorisations (the range-space method: ``M = A_Fᵀ A_F + ε I``, then the Schur complement
+``S = E_F M⁻¹ E_Fᵀ``). The guess is right, and the solution is *the* optimum of that level of
+the cascade (its cost is strictly convex), exactly when
+
+* every free variable lies inside its bounds (primal feasibility), and
+* every fixed variable's bound multiplier ``ν_j = −(∇f_i + Eᵀλ)_j`` pushes the right way:
+  ``∇f_i + Eᵀλ ≤ 0`` at an upper bound, ``≥ 0`` at a lower bound (dual feasibility),
+
+which are the KKT conditions of the level's QP. A level that passes needs no QP solve. When
+a condition fails the guess is corrected where it failed (a free variable beyond a bound is
+fixed at it, a fixed variable pulled away from its bound is freed) and the level is checked
+again, up to ``_ATTEMPTS`` times: a joint reaching or leaving a limit between two ticks
+costs one more check, not a QP. The first level that still fails (or whose system is
+singular or badly conditioned) stops the check, and the caller solves the hierarchy with
+DAQP instead. The holds here
+are exact equalities where the DAQP cascade keeps held rows within a band of ``±δ``: the two
+agree to that tolerance.
+
+Compiled with Numba; the arrays are plain float64/int8 buffers preallocated by the caller.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+__all__ = ["AT_LOWER", "AT_UPPER", "FREE", "MIN_RELATIVE_EPS", "certify_equality_cascade"]
+
+FREE = 0
+AT_LOWER = -1
+AT_UPPER = 1
+
+#: Tikhonov weight relative to a level's mean curvature ‖A‖²_F / n, at least (below that, ε
+#: would drown in the rounding of AᵀA).
+MIN_RELATIVE_EPS = 3e-11
+# A Cholesky pivot below this fraction of the largest one means a system too ill-conditioned
+# to certify (condition number beyond ~1e12): leave that level to DAQP.
+_PIVOT_RATIO = 1e-6
+# Reassociation lets the compiler vectorise the small dot products; no-NaN/no-Inf
+# assumptions are left out, since the checks below rely on NaN comparing False.
+_FAST = {"reassoc", "contract", "nsz"}
+# A held row whose Schur pivot keeps less than this fraction of its squared norm depends on
+# the rows before it. Any held row may drift by at most _HOLD_TOL times its norm (times the
+# size of x, at least 1): the DAQP cascade's band.
+_DEPENDENT = 1e-10
+_HOLD_TOL = 1e-9
+# Outcomes of one level's check, and how many corrected guesses a level may try.
+_OK = 0
+_CORRECTED = 1
+_GIVE_UP = 2
+_ATTEMPTS = 3
+# Relative tolerances of the two KKT checks.
+_PRIMAL_TOL = 1e-12
+_DUAL_TOL = 1e-11
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def _cholesky(a: np.ndarray, size: int) -> bool:
+    """Overwrite the lower triangle of ``a[:size, :size]`` with L, a = L Lᵀ; False when a pivot
+    is not safely positive (relative to the largest)."""
+    largest = 0.0
+    for i in range(size):
+        largest = max(largest, a[i, i])
+    if not largest > 0.0:
+        return False
+    floor = (_PIVOT_RATIO * np.sqrt(largest)) ** 2
+    for j in range(size):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > floor:
+            return False
+        d = np.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, size):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    return True
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
+    """Cholesky factor of a positive semidefinite ``a[:size, :size]`` (lower triangle, in
+    place) that drops the rows linearly dependent on the ones before: such a row gets a unit
+    pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped."""
+    count = 0
+    for j in range(size):
+        d = a[j, j]
+        original = d
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        dropped[j] = not d > _DEPENDENT * original
+        if dropped[j]:
+            count += 1
+            for k in range(j):
+                a[j, k] = 0.0
+            a[j, j] = 1.0
+            for i in range(j + 1, size):
+                a[i, j] = 0.0
+            continue
+        d = np.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, size):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    return count
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def _forward(L: np.ndarray, size: int, v: np.ndarray) -> None:
+    """v ← L⁻¹ v in place."""
+    for i in range(size):
+        s = v[i]
+        for k in range(i):
+            s -= L[i, k] * v[k]
+        v[i] = s / L[i, i]
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
+    """v ← L⁻ᵀ v in place."""
+    for i in range(size - 1, -1, -1):
+        s = v[i]
+        for k in range(i + 1, size):
+            s -= L[k, i] * v[k]
+        v[i] = s / L[i, i]
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def _level(
+    level: int,
+    rows: np.ndarray,
+    targets: np.ndarray,
+    offsets: np.ndarray,
+    regularization: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    guess: np.ndarray,
+    x_levels: np.ndarray,
+    norms2: np.ndarray,
+    free: np.ndarray,
+    nonzero: np.ndarray,
+    x: np.ndarray,
+    M: np.ndarray,
+    g: np.ndarray,
+    AF: np.ndarray,
+    Y: np.ndarray,
+    S: np.ndarray,
+    lam: np.ndarray,
+    residual: np.ndarray,
+    dropped: np.ndarray,
+    held: np.ndarray,
+) -> int:
+    """Solve one level under ``guess[level]`` and check its KKT conditions: _OK (solution in
+    ``x_levels[level]``), _CORRECTED (the guess was wrong and is corrected: a violated free
+    variable fixed at its bound, a fixed one with a wrong-sign multiplier freed) or _GIVE_UP
+    (a singular or badly conditioned system). The other arrays are scratch."""
+    n = rows.shape[1]
+    start = offsets[level]
+    stop = offsets[level + 1]
+    rows_i = stop - start
+    p = start  # rows held from the levels above
+    degenerate = False
+    # Fixed variables at their guessed bounds; the others are free.
+    nf = 0
+    for j in range(n):
+        state = guess[level, j]
+        if state == AT_UPPER:
+            x[j] = upper[j]
+        elif state == AT_LOWER:
+            x[j] = lower[j]
+        else:
+            free[nf] = j
+            nf += 1
+            x[j] = 0.0
+        if state != FREE and not np.isfinite(x[j]):
+            return _GIVE_UP
+    # Gather A_F and the residual b − A_fixed x_fixed (x holds 0 on the free entries).
+    frobenius2 = 0.0
+    for r in range(rows_i):
+        s = targets[start + r]
+        for j in range(n):
+            value = rows[start + r, j]
+            frobenius2 += value * value
+            s -= value * x[j]
+        residual[r] = s
+        for a in range(nf):
+            AF[r, a] = rows[start + r, free[a]]
+    eps = max(regularization, MIN_RELATIVE_EPS * frobenius2 / n)
+    # M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
+    # stiffness of the held rows Ê_Fᵀ Ê_F (normalised rows) and Ê_Fᵀ ê': constant on the
+    # feasible set, it leaves the solution alone but gives every held direction unit
+    # curvature, without which S = E M⁻¹ Eᵀ would mix curvatures ε and 1 (as in the DAQP
+    # cascade, see vendemmia.hqp.solver).
+    for a in range(nf):
+        g[a] = 0.0
+        for b in range(a + 1):
+            M[a, b] = 0.0
+    for r in range(p):
+        s = 0.0
+        norm2 = 0.0
+        for j in range(n):
+            value = rows[r, j]
+            norm2 += value * value
+            s += value * (x_levels[level - 1, j] - x[j])
+        held[r] = s  # e'_r = E_r x_prev − E_r,fixed x_fixed
+        scale = 1.0 / np.sqrt(norm2) if norm2 > 0.0 else 0.0
+        for a in range(nf):
+            AF[rows_i + r, a] = scale * rows[r, free[a]]
+        residual[rows_i + r] = scale * s
+    for r in range(rows_i + p):
+        # Task rows are sparse (a Jacobian is zero on the other arm's joints, a posture row
+        # has one entry): accumulate over the non-zero entries only.
+        count = 0
+        for a in range(nf):
+            if AF[r, a] != 0.0:
+                nonzero[count] = a
+                count += 1
+        res = residual[r]
+        for c in range(count):
+            a = nonzero[c]
+            value = AF[r, a]
+            g[a] += value * res
+            for d in range(c + 1):
+                b = nonzero[d]
+                M[a, b] += value * AF[r, b]
+    for a in range(nf):
+        M[a, a] += eps
+    if not _cholesky(M, nf):
+        return _GIVE_UP
+    _forward(M, nf, g)  # g ← u = L⁻¹ g
+    if p > 0:
+        # Y = L⁻¹ E_Fᵀ (row r of Y is L⁻¹ times held row r on the free variables), the
+        # Schur complement S = Yᵀ Y, and λ = S⁻¹ (Yᵀ u − e') where e' = E x_prev −
+        # E_fixed x_fixed are the held values less the fixed part.
+        for r in range(p):
+            s = held[r]
+            row = Y[r]
+            for a in range(nf):
+                row[a] = rows[r, free[a]]
+            _forward(M, nf, row)
+            for a in range(nf):
+                s -= row[a] * g[a]
+            lam[r] = -s
+            for c in range(r + 1):
+                other = Y[c]
+                t = 0.0
+                for a in range(nf):
+                    t += row[a] * other[a]
+                S[r, c] = t
+        # A held row that depends on the others (held rows of a relaxed level, or rows that
+        # only move joints fixed at their bounds) is dropped; it is checked at the end.
+        degenerate = _cholesky_dropping(S, p, dropped) > 0
+        for r in range(p):
+            if dropped[r]:
+                lam[r] = 0.0
+        _forward(S, p, lam)
+        _backward(S, p, lam)
+        for r in range(p):  # u − Y λ
+            row = Y[r]
+            value = lam[r]
+            for a in range(nf):
+                g[a] -= row[a] * value
+    _backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
+    # Primal feasibility of the free variables; a violated one is fixed at the bound it
+    # crosses in the corrected guess.
+    corrected = False
+    for a in range(nf):
+        j = free[a]
+        value = g[a]
+        lo = lower[j]
+        hi = upper[j]
+        if value < lo:
+            if lo - value > _PRIMAL_TOL * (1.0 + abs(lo)):
+                guess[level, j] = AT_LOWER
+                corrected = True
+            value = lo
+        elif value > hi:
+            if value - hi > _PRIMAL_TOL * (1.0 + abs(hi)):
+                guess[level, j] = AT_UPPER
+                corrected = True
+            value = hi
+        if not np.isfinite(value):
+            return _GIVE_UP
+        x[j] = value
+    if corrected:
+        return _CORRECTED
+    if p > 0:
+        # Every held row must hold to the cascade's band: the dropped ones (consistent, not
+        # just dependent) and the others (whose Schur complement may be badly conditioned).
+        reach = 1.0
+        for j in range(n):
+            reach = max(reach, abs(x_levels[level - 1, j]))
+        for r in range(p):
+            drift = 0.0
+            norm2 = 0.0
+            for j in range(n):
+                drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
+                norm2 += rows[r, j] * rows[r, j]
+            if abs(drift) > _HOLD_TOL * reach * np.sqrt(norm2):
+                return _GIVE_UP
+    # Residual at the solution, then dual feasibility of the fixed variables:
+    # r_j = (Aᵀ(A x − b))_j + ε x_j + (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound.
+    res2 = 0.0
+    value2 = 0.0
+    scale = 0.0
+    for r in range(start, stop):
+        s = 0.0
+        for j in range(n):
+            s += rows[r, j] * x[j]
+        value2 += s * s
+        s -= targets[r]
+        residual[r - start] = s
+        res2 += s * s
+        scale = max(scale, abs(targets[r]))
+    for j in range(n):
+        state = guess[level, j]
+        if state == FREE or lower[j] == upper[j]:
+            continue
+        s = eps * x[j]
+        column = 0.0
+        for r in range(start, stop):
+            s += rows[r, j] * residual[r - start]
+            column = max(column, abs(rows[r, j]))
+        for r in range(p):
+            s += rows[r, j] * lam[r]
+        tol = _DUAL_TOL * (1.0 + column * scale)
+        if (state == AT_UPPER and s > tol) or (state == AT_LOWER and s < -tol):
+            if degenerate:
+                # With dependent held rows λ is not unique and this λ proves nothing.
+                return _GIVE_UP
+            guess[level, j] = FREE
+            corrected = True
+    if corrected:
+        return _CORRECTED
+    x_levels[level, :] = x
+    norms2[level, 0] = res2
+    norms2[level, 1] = value2
+    return _OK
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+def certify_equality_cascade(
+    rows: np.ndarray,
+    targets: np.ndarray,
+    offsets: np.ndarray,
+    regularization: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    guess: np.ndarray,
+    x_levels: np.ndarray,
+    norms2: np.ndarray,
+) -> int:
+    """Solve the cascade level by level under the guessed active sets, as far as they hold.
+
+    Args:
+        rows: the equality rows of all levels stacked, shape (m, n); level i owns rows
+            ``offsets[i]:offsets[i + 1]``.
+        targets: their targets b, shape (m,).
+        offsets: level boundaries, shape (h + 1,), offsets[0] = 0, offsets[h] = m.
+        regularization: ε; a level gets ε_i = max(ε, 3e-11 ‖A_i‖²_F / n), as in the DAQP
+            cascade (see :mod:`vendemmia.hqp.solver`).
+        lower, upper: the box (finite where a variable is guessed at that bound).
+        guess: per level the guessed state of every variable, shape (h, n): FREE, AT_LOWER
+            or AT_UPPER.
+        x_levels: output, shape (h, n): the solution of every certified level (clipped into
+            the box by at most the primal tolerance).
+        norms2: output, shape (h, 2): ‖A_i x_i − b_i‖² and ‖A_i x_i‖² of every certified
+            level.
+
+    Returns:
+        The number of leading levels certified optimal (h when the whole cascade is).
+    """
+    m, n = rows.shape
+    levels = offsets.shape[0] - 1
+    free = np.empty(n, dtype=np.int64)
+    nonzero = np.empty(n, dtype=np.int64)
+    x = np.empty(n)
+    M = np.empty((n, n))
+    g = np.empty(n)
+    AF = np.empty((m, n))  # the level's rows, then the held ones, on the free variables
+    Y = np.empty((m, n))  # the held rows on the free variables, then L⁻¹ applied to each
+    S = np.empty((m, m))
+    lam = np.empty(m)
+    residual = np.empty(m)
+    dropped = np.zeros(m, dtype=np.bool_)
+    held = np.empty(m)
+    for level in range(levels):
+        for _ in range(_ATTEMPTS):
+            outcome = _level(
+                level, rows, targets, offsets, regularization, lower, upper, guess, x_levels,
+                norms2, free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held,
+            )
+            if outcome != _CORRECTED:
+                break
+        if outcome != _OK:
+            return level
+    return levels
