@@ -30,6 +30,7 @@ spatially correlated; ignoring that is conservative for averaging-based estimato
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -92,47 +93,64 @@ class DepthNoiseModel:
 
         ``edge``: a 4-neighbour differs by more than the jump threshold; ``thin``: within
         ``thin_width_px`` pixels on *both* sides (left and right, or up and down) the scene is
-        farther by more than the threshold.
+        farther by more than the threshold. Depths are metric z (m); the last array holds,
+        on edge pixels, the depth (m, at most ``max_range``) on the other side of the jump.
         """
         z = np.asarray(depth, dtype=np.float32)
-        valid = (z >= self.min_range) & (z <= self.max_range)
-        far = np.float32(self.max_range * 2.0)
-        zf = np.where(valid, z, far)
+        ws = _Workspace.get(z.shape)
+        self._analyse(z, ws)
+        other = np.where(ws.near_side, ws.hi, ws.lo)
+        np.minimum(other, np.float32(self.max_range), out=other)
+        return ws.valid.copy(), ws.edge.copy(), ws.thin.copy(), other
+
+    def _analyse(self, z: NDArray[np.float32], ws: _Workspace) -> None:
+        """Fill ``ws`` with the masks of :meth:`masks` and the neighbourhood extremes.
+
+        Written for speed (this runs on every noisy frame): float32 throughout, OpenCV
+        morphology, and every intermediate in the reused buffers of ``ws`` (a fresh
+        full-frame array costs more in page faults than the arithmetic on it).
+        """
+        valid, zf, z_above, tmp, tmp2 = ws.valid, ws.zf, ws.z_above, ws.tmp, ws.tmp2
+        np.greater_equal(z, np.float32(self.min_range), out=valid)
+        np.less_equal(z, np.float32(self.max_range), out=ws.bool_tmp)
+        valid &= ws.bool_tmp
+        np.copyto(zf, z)  # invalid pixels count as very far (2 max_range)
+        np.logical_not(valid, out=ws.bool_tmp)
+        np.copyto(zf, np.float32(self.max_range * 2.0), where=ws.bool_tmp)
         rel = np.float32(self.edge_jump_rel)
         jump = np.float32(self.edge_jump)
-        z_above = zf * (1 + rel) + jump  # farther than this: a jump away from the camera
-        z_below = zf * (1 - rel) - jump  # nearer than this: a jump toward the camera
-        cross = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=np.uint8)
+        np.multiply(zf, 1 + rel, out=z_above)  # farther than this: a jump away from the camera
+        z_above += jump
         border = cv2.BORDER_REPLICATE
-        hi = cv2.dilate(zf, cross, borderType=border)
-        lo = cv2.erode(zf, cross, borderType=border)
-        near_side = hi > z_above
-        edge = near_side | (lo < z_below)
-        edge &= valid
-        other = np.where(near_side, hi, lo)
-        np.minimum(other, np.float32(self.max_range), out=other)
+        cv2.dilate(zf, _CROSS, dst=ws.hi, borderType=border)
+        cv2.erode(zf, _CROSS, dst=ws.lo, borderType=border)
+        np.greater(ws.hi, z_above, out=ws.near_side)
+        np.multiply(zf, 1 - rel, out=tmp)  # nearer than this: a jump toward the camera
+        tmp -= jump
+        np.less(ws.lo, tmp, out=ws.edge)
+        ws.edge |= ws.near_side
+        ws.edge &= valid
         k = int(self.thin_width_px)
         if k > 0:
             row = np.ones((1, k + 1), dtype=np.uint8)
             col = np.ones((k + 1, 1), dtype=np.uint8)
             # Max over [x-k, x] and over [x, x+k]; thin if both sides are farther.
-            left = cv2.dilate(zf, row, anchor=(k, 0), borderType=border)
-            right = cv2.dilate(zf, row, anchor=(0, 0), borderType=border)
-            np.minimum(left, right, out=left)
-            up = cv2.dilate(zf, col, anchor=(0, k), borderType=border)
-            down = cv2.dilate(zf, col, anchor=(0, 0), borderType=border)
-            np.minimum(up, down, out=up)
-            np.maximum(left, up, out=left)
-            thin = left > z_above
-            thin &= valid
+            cv2.dilate(zf, row, dst=tmp, anchor=(k, 0), borderType=border)
+            cv2.dilate(zf, row, dst=tmp2, anchor=(0, 0), borderType=border)
+            np.minimum(tmp, tmp2, out=tmp)
+            cv2.dilate(zf, col, dst=tmp2, anchor=(0, k), borderType=border)
+            cv2.dilate(zf, col, dst=zf, anchor=(0, 0), borderType=border)  # zf: done with it
+            np.minimum(tmp2, zf, out=tmp2)
+            np.maximum(tmp, tmp2, out=tmp)
+            np.greater(tmp, z_above, out=ws.thin)
+            ws.thin &= valid
         else:
-            thin = np.zeros(z.shape, dtype=bool)
-        return valid, edge, thin, other
+            ws.thin[...] = False
 
     def apply(
         self, depth: NDArray[np.floating], rng: np.random.Generator
     ) -> NDArray[np.float32]:
-        """Noisy float32 depth from clean metric z-depth ``depth`` (H, W), 0 = invalid."""
+        """Noisy float32 depth (m) from clean metric z-depth ``depth`` (H, W), 0 = invalid."""
         z = np.asarray(depth, dtype=np.float32)
         if z.ndim != 2:
             raise InputError("depth", f"expected a 2-D image, got shape {z.shape}")
@@ -140,25 +158,38 @@ class DepthNoiseModel:
             raise InputError("depth", "contains NaN or Inf")
         if not isinstance(rng, np.random.Generator):
             raise InputError("rng", "expected a numpy.random.Generator")
-        valid, edge, thin, other = self.masks(z)
+        ws = _Workspace.get(z.shape)
+        self._analyse(z, ws)
         h, w = z.shape
         u = _draw(_uniform_table(), h * w, rng).reshape(h, w)
-        noise = _draw(_normal_table(), h * w, rng).reshape(h, w)
+        gauss = _draw(_normal_table(), h * w, rng).reshape(h, w)
 
         out = z.copy()
         p_fly = (1.0 - self.edge_drop) * self.flying_fraction
-        drop = edge & (u < self.edge_drop)
-        flying = edge & ~drop & (u < self.edge_drop + p_fly)
+        drop = np.less(u, np.float32(self.edge_drop), out=ws.drop)
+        drop &= ws.edge
+        mask = ws.bool_tmp
         if p_fly > 0.0:
-            t = (u[flying] - np.float32(self.edge_drop)) / np.float32(p_fly)
-            out[flying] = z[flying] + (other[flying] - z[flying]) * t
-        drop |= thin & (u < self.thin_drop)
+            flying = np.less(u, np.float32(self.edge_drop + p_fly), out=mask)
+            flying &= ws.edge
+            flying &= ~drop
+            fly = np.flatnonzero(flying)  # a few percent of the pixels at most
+            zf = z.ravel().take(fly)
+            other = np.where(ws.near_side.ravel().take(fly), ws.hi.ravel().take(fly),
+                             ws.lo.ravel().take(fly))
+            np.minimum(other, np.float32(self.max_range), out=other)
+            t = (u.ravel().take(fly) - np.float32(self.edge_drop)) / np.float32(p_fly)
+            out.ravel()[fly] = zf + (other - zf) * t
+        np.less(u, np.float32(self.thin_drop), out=mask)
+        mask &= ws.thin
+        drop |= mask
         n_drop = int(rng.binomial(h * w, self.dropout)) if self.dropout > 0.0 else 0
         if n_drop:
             idx = rng.integers(0, h * w, n_drop)
             drop.ravel()[idx] = True
+        # Gaussian error of standard deviation k z² (on the flying depth where it flies).
         k = np.float32(self.subpixel / (self.focal_px * self.baseline))
-        noise *= out
+        noise = np.multiply(gauss, out, out=ws.tmp)
         noise *= out
         noise *= k
         out += noise
@@ -166,9 +197,54 @@ class DepthNoiseModel:
             np.multiply(out, np.float32(1.0 / self.depth_unit), out=out)
             np.rint(out, out=out)
             np.multiply(out, np.float32(self.depth_unit), out=out)
-        keep = valid & ~drop & (out >= self.min_range) & (out <= self.max_range)
-        out[~keep] = 0.0
-        return out.astype(np.float32, copy=False)
+        keep = np.greater_equal(out, np.float32(self.min_range), out=mask)
+        keep &= ws.valid
+        np.less_equal(out, np.float32(self.max_range), out=ws.valid)  # valid: done with it
+        keep &= ws.valid
+        keep &= ~drop
+        out *= keep
+        return out
+
+
+_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=np.uint8)
+
+
+class _Workspace:
+    """Reused per-shape buffers of the noise model (one set per image size, per process).
+
+    The model's results never alias them: :meth:`DepthNoiseModel.apply` returns a fresh
+    array and :meth:`DepthNoiseModel.masks` copies what it returns. Not for concurrent use
+    from several threads.
+
+    Float buffers hold depths in m: ``zf`` the depth with invalid pixels at 2 ``max_range``,
+    ``z_above`` the threshold beyond which a neighbour is across a jump away from the camera,
+    ``hi``/``lo`` the largest/smallest depth among the pixel and its 4-neighbours.
+    """
+
+    _cache: ClassVar[dict[tuple[int, ...], _Workspace]] = {}
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.zf = np.empty(shape, dtype=np.float32)
+        self.z_above = np.empty(shape, dtype=np.float32)
+        self.hi = np.empty(shape, dtype=np.float32)
+        self.lo = np.empty(shape, dtype=np.float32)
+        self.tmp = np.empty(shape, dtype=np.float32)
+        self.tmp2 = np.empty(shape, dtype=np.float32)
+        self.valid = np.empty(shape, dtype=bool)
+        self.edge = np.empty(shape, dtype=bool)
+        self.thin = np.empty(shape, dtype=bool)
+        self.near_side = np.empty(shape, dtype=bool)
+        self.drop = np.empty(shape, dtype=bool)
+        self.bool_tmp = np.empty(shape, dtype=bool)
+
+    @classmethod
+    def get(cls, shape: tuple[int, ...]) -> _Workspace:
+        ws = cls._cache.get(shape)
+        if ws is None:
+            if len(cls._cache) >= 8:  # a few image sizes in practice
+                cls._cache.clear()
+            ws = cls._cache[shape] = cls(shape)
+        return ws
 
 
 _TABLE_SIZE = 1 << 22
@@ -179,6 +255,7 @@ def _normal_table() -> NDArray[np.float32]:
     table = _TABLES.get("normal")
     if table is None:
         table = np.random.default_rng(0x0D435).standard_normal(_TABLE_SIZE, dtype=np.float32)
+        table.flags.writeable = False
         _TABLES["normal"] = table
     return table
 
@@ -187,6 +264,7 @@ def _uniform_table() -> NDArray[np.float32]:
     table = _TABLES.get("uniform")
     if table is None:
         table = np.random.default_rng(0x0D436).random(_TABLE_SIZE, dtype=np.float32)
+        table.flags.writeable = False
         _TABLES["uniform"] = table
     return table
 
@@ -202,7 +280,7 @@ def _draw(table: NDArray[np.float32], n: int, rng: np.random.Generator) -> NDArr
     start = int(rng.integers(0, table.size))
     end = start + n
     if end <= table.size:
-        return table[start:end].copy()
+        return table[start:end]  # a read-only view: the callers never write into it
     return np.concatenate([table[start:], table[: end - table.size]])
 
 

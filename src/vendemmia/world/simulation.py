@@ -625,7 +625,8 @@ class VineyardSim:
 
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
-            self._renderer = CameraRenderer(self.model)
+            light = self.spec.lighting
+            self._renderer = CameraRenderer(self.model, sky=(light.sky_top, light.sky_bottom))
         return self._renderer
 
     @staticmethod
