@@ -19,6 +19,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from vendemmia.robot.compiled_kinematics import forward_into
 from vendemmia.tasks.admittance import admittance_target_into
 from vendemmia.tasks.gaze import gaze_rows_into
 from vendemmia.tasks.hand_guiding import hand_guiding_target_into
@@ -56,8 +57,12 @@ def _to_u(matrix: FloatArray, base: np.ndarray, kept: np.ndarray, yaw: float,
 @nb.njit(cache=True, nogil=True)
 def assemble_hierarchy(
     q: FloatArray,
-    jacobian_full: FloatArray,
-    head_jacobian_full: FloatArray,
+    model: int,
+    data: int,
+    qpos: FloatArray,
+    qpos_index: np.ndarray,
+    jacobian_sites: np.ndarray,
+    jacobians: FloatArray,
     dof_index: np.ndarray,
     site_xpos: FloatArray,
     site_xmat: FloatArray,
@@ -88,10 +93,12 @@ def assemble_hierarchy(
     reading or a row is not finite (see :data:`BAD_READING_FIELDS`).
 
     Args:
-        q: joint positions (rad or m), controlled-joint order (n,), finite.
-        jacobian_full: the TCP Jacobians over all of the model's dofs, (6·arms, nv), rows
-            [linear; angular] per arm, world frame; head_jacobian_full: the head camera
-            site's (6, nv) (read only when a gaze point is given).
+        q: joint positions (rad or m), controlled-joint order (n,).
+        model, data, qpos, qpos_index: the kinematics' MjModel and MjData (addresses), its
+            qpos and where q goes in it: the kinematics run here (robot.compiled_kinematics).
+        jacobian_sites, jacobians: the TCP sites then the head camera's, and the buffer
+            (6 per site, nv) their Jacobians over all dofs go to (rows [linear; angular],
+            world frame); the head camera's is computed only when a gaze point is given.
         dof_index: the model dof of every controlled joint (n,).
         site_xpos, site_xmat: MuJoCo's site positions (nsite, 3) and orientations (nsite, 9).
         tcp_sites: site id of every arm's TCP; head_site: the head camera's site id.
@@ -127,10 +134,13 @@ def assemble_hierarchy(
         return -5
     n = q.shape[0]
     arms = tcp_sites.shape[0]
+    use_gaze = gaze_target.shape[0] == 3
+    forward_into(model, data, qpos, q, qpos_index,
+                 jacobian_sites if use_gaze else jacobian_sites[:arms], jacobians)
     yaw = q[base[2]] if base[0] != BASE_NONE else 0.0
     for r in range(6 * arms):
         for j in range(n):
-            jacobian[r, j] = jacobian_full[r, dof_index[j]]
+            jacobian[r, j] = jacobians[r, dof_index[j]]
     if qdot.shape[0] == n:
         for r in range(6 * arms):
             s = 0.0
@@ -162,11 +172,11 @@ def assemble_hierarchy(
     m_q = 0
     targets_q = np.empty(n)
     posture_target_into(q, nominal, bounded, scalars[0], targets_q)
-    if gaze_target.shape[0] == 3:
+    if use_gaze:
         head_angular = np.empty((3, n))
         for i in range(3):
             for j in range(n):
-                head_angular[i, j] = head_jacobian_full[3 + i, dof_index[j]]
+                head_angular[i, j] = jacobians[6 * arms + 3 + i, dof_index[j]]
         gaze_rows_into(
             head_angular, site_xpos[head_site], site_xmat[head_site].reshape(3, 3),
             gaze_target, scalars[1], scalars[2], q_rows[:2], row_targets[m : m + 2],

@@ -140,6 +140,7 @@ class SharedController:
         self._rows = np.zeros((6 * arms + 2 + n, n_u))
         self._row_targets = np.zeros(6 * arms + 2 + n)
         self._box = np.zeros((5, n))
+        self._lower_u, self._upper_u = self._box[0, :n_u], self._box[1, :n_u]
         self._packed_targets = np.zeros((arms, TARGET_SIZE))
         self._hand_guided = np.zeros(arms, dtype=np.int8)
         self._measured_twists = np.zeros((arms, 6))
@@ -285,15 +286,15 @@ class SharedController:
                 return self._bad_reading("q", strict, modes)
             kin.update_unchecked(q_array)
             self.reset(q_array)
-        kin.update_unchecked(q_array)  # q may not be finite: the assembly checks it
 
         # Mode changes: re-anchor an arm that comes back to autonomous at its current pose.
         if modes is not None:
             for name, mode in modes.items():
                 if mode is _AUTONOMOUS and self._modes[name] is _HAND_GUIDING:
-                    pose = kin.site_pose(int(kin.tcp_site_ids[self.arm_names.index(name)]))
-                    if not np.isfinite(pose.position).all():
+                    if not np.isfinite(q_array).all():
                         return self._bad_reading("q", strict, modes)
+                    kin.update_unchecked(q_array)
+                    pose = kin.site_pose(int(kin.tcp_site_ids[self.arm_names.index(name)]))
                     self._hold[name] = self._hold_target(pose)
                     self._last_target[name] = None
                 self._modes[name] = mode
@@ -307,10 +308,10 @@ class SharedController:
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
         previous_twists = self._previous_twists if qdot is None else self._measured_twists
         use_gaze = gaze_target is not None and self._head_site >= 0
-        full, head_full = kin.full_jacobians(head=use_gaze)
         poses = np.empty((n_arms, 13))
         m = assemble_hierarchy(
-            q_array, full, head_full, kin.dof_index, kin.site_xpos, kin.site_xmat,
+            q_array, kin.model_address, kin.data_address, kin.qpos, kin.qpos_index,
+            kin.jacobian_sites, kin.jacobians, kin.dof_index, kin.site_xpos, kin.site_xmat,
             kin.tcp_site_ids, self._head_site, h, qdot_array, previous_twists,
             self._hand_guided, self._packed_targets, gaze_array if use_gaze else _EMPTY,
             self._gain_rows, self._limit_rows, self.posture.nominal, self.posture.bounded,
@@ -324,11 +325,9 @@ class SharedController:
             return self._bad_reading(field, strict, modes)
         self._offsets[2] = m
         self._solved = True
-        n_u = len(self._kept)
-        box = self._box
         result = self.solver.solve_stacked(
             self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
-            box[0, :n_u], box[1, :n_u],
+            self._lower_u, self._upper_u,
         )
         qdot_command = np.empty(self.n)
         twists = np.empty((n_arms, 6))

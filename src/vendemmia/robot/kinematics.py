@@ -143,7 +143,15 @@ class Kinematics:
 
         # Full-width Jacobians of every TCP, rows [linear; angular] per site; MuJoCo writes
         # into contiguous row blocks, and one gather selects the controlled columns.
-        self._jac_full = np.zeros((6 * len(self.tcp_site_ids), model.nv))
+        # One buffer for the Jacobians of the TCPs and, after them, of the head camera.
+        arms = len(self.tcp_site_ids)
+        head = [] if self.head_camera_site_id is None else [self.head_camera_site_id]
+        self.jacobian_sites = np.array([*self._tcp_sites, *head], dtype=np.int64)
+        """The TCP sites, then the head camera's if any: the rows of :attr:`jacobians`."""
+        self.jacobians = np.zeros((6 * len(self.jacobian_sites), model.nv))
+        """Buffer of the site Jacobians over all dofs (see :meth:`full_jacobians`)."""
+        self._jac_full = self.jacobians[: 6 * arms]
+        self._jac_head = self.jacobians[6 * arms :]
         self._jac_site = np.zeros((6, model.nv))
         # Views made once: MjData's attributes and slices build new array objects per access.
         self._jac_views = [
@@ -151,7 +159,14 @@ class Kinematics:
             for k, sid in enumerate(self._tcp_sites)
         ]
         self._jac_site_views = (self._jac_site[:3], self._jac_site[3:])
+        self._jac_head_views = (self._jac_head[:3], self._jac_head[3:])
         self._qpos = self.data.qpos
+        self.qpos = self._qpos
+        """The private MjData's ``qpos`` (the compiled tick writes q into it)."""
+        self.model_address = int(model._address)
+        """Address of the MjModel, for compiled code (robot.compiled_kinematics)."""
+        self.data_address = int(self.data._address)
+        """Address of the private MjData, for compiled code."""
         self.site_xpos = self.data.site_xpos
         """Positions of all sites (nsite × 3, m, world frame) at the last :meth:`update`."""
         self.site_xmat = self.data.site_xmat
@@ -204,8 +219,8 @@ class Kinematics:
         for linear, angular, sid in self._jac_views:
             mujoco.mj_jacSite(model, data, linear, angular, sid)
         if head and self.head_camera_site_id is not None:
-            mujoco.mj_jacSite(model, data, *self._jac_site_views, self.head_camera_site_id)
-        return self._jac_full, self._jac_site
+            mujoco.mj_jacSite(model, data, *self._jac_head_views, self.head_camera_site_id)
+        return self._jac_full, self._jac_head
 
     def tcp_jacobian(self, out: FloatArray | None = None) -> FloatArray:
         """The stacked end-effector Jacobian of Eq. 1–2: (6·arms)×n, rows arm by arm."""
