@@ -29,6 +29,8 @@ def test_short_run_respects_limits_and_matches_the_exact_baseline():
     assert figures["max_velocity_limit_violation"] <= 1e-12
     assert figures["degraded_ticks"] == 0
     assert figures["max_level_disagreement"] < 1e-6  # against quadprog, an exact solver
+    # Most ticks are settled by the exact active-set check, and those were compared too.
+    assert figures["ticks_settled_by_active_set_check"] >= 0.9 * figures["ticks"]
 
 
 def test_cli_writes_the_json(tmp_path, capsys):

@@ -79,6 +79,10 @@ def _scenario_inputs(controller: SharedController, ticks: int, seed: int):
     return inputs
 
 
+def _median_us(times: np.ndarray) -> float | None:
+    return float(np.median(times) * 1e6) if times.size else None
+
+
 def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
     """Run the closed loop for ``ticks`` ticks and return the figures (see module docstring)."""
     if ticks < 100:
@@ -94,6 +98,7 @@ def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
 
     tick_times = np.empty(ticks)
     solve_times = np.empty(ticks)
+    settled_by_check = np.zeros(ticks, dtype=bool)
     problems: list[tuple[tuple[Level, ...], VelocityBox, np.ndarray]] = []
     replay_every = max(1, ticks // REPLAY_TICKS)
     near_limit_ticks = 0
@@ -106,6 +111,8 @@ def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
         tick_times[k] = time.perf_counter() - start
         assert out.hqp is not None
         solve_times[k] = sum(r.solve_time_s for r in out.hqp.levels)
+        # A tick the active-set check settled ran no QP: no level reports DAQP iterations.
+        settled_by_check[k] = all(r.iterations == 0 for r in out.hqp.levels)
         degraded += not out.ok
         if k % replay_every == 0 and controller.last_problem is not None:
             levels, box = controller.last_problem
@@ -127,6 +134,9 @@ def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
         "tick_median_us": float(np.median(tick_times) * 1e6),
         "tick_p99_us": float(np.percentile(tick_times, 99) * 1e6),
         "hqp_median_us": float(np.median(solve_times) * 1e6),
+        "ticks_settled_by_active_set_check": int(settled_by_check.sum()),
+        "tick_median_us_active_set_check": _median_us(tick_times[settled_by_check]),
+        "tick_median_us_daqp": _median_us(tick_times[~settled_by_check]),
         "ticks_near_a_limit": near_limit_ticks,
         "degraded_ticks": degraded,
         "max_position_limit_violation": max(worst_position, 0.0),
@@ -185,6 +195,10 @@ def _replay_against_qpsolvers(
     return figures
 
 
+def _format_us(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f} us"
+
+
 def format_control_benchmark(figures: dict[str, Any]) -> str:
     """Human-readable summary of :func:`run_control_benchmark`'s figures."""
     lines = [
@@ -192,13 +206,18 @@ def format_control_benchmark(figures: dict[str, Any]) -> str:
         f"{figures['ticks']} closed-loop ticks",
         f"  full tick (kinematics + tasks + HQP): median {figures['tick_median_us']:.1f} us, "
         f"p99 {figures['tick_p99_us']:.1f} us",
-        f"  of which inside DAQP (update + solve): median {figures['hqp_median_us']:.1f} us",
+        f"  of which in the solver: median {figures['hqp_median_us']:.1f} us",
+        f"  ticks settled by the active-set check: "
+        f"{figures['ticks_settled_by_active_set_check']} (tick median "
+        f"{_format_us(figures['tick_median_us_active_set_check'])}); by the DAQP cascade: "
+        f"{figures['ticks'] - figures['ticks_settled_by_active_set_check']} (tick median "
+        f"{_format_us(figures['tick_median_us_daqp'])})",
         f"  ticks with a joint within 2% of a limit: {figures['ticks_near_a_limit']}; "
         f"degraded ticks: {figures['degraded_ticks']}",
         f"  worst limit violation: position {figures['max_position_limit_violation']:.2e}, "
         f"velocity {figures['max_velocity_limit_violation']:.2e}",
         f"same hierarchies, {figures['replayed_ticks']} ticks replayed:",
-        f"  this solver (DAQP cascade)   median {figures['daqp_replay_median_us']:.1f} us",
+        f"  this solver                  median {figures['daqp_replay_median_us']:.1f} us",
     ]
     for solver in ("osqp", "quadprog"):
         key = f"{solver}_cascade_median_us"
