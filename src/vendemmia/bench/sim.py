@@ -43,19 +43,19 @@ def harvest_control_tick() -> Callable[[WorldState], RobotCommand]:
                 processor.calibrate_bias(
                     reading.force, reading.torque, reading.sensor_to_world[:3, :3]
                 )
-            last["poses"] = controller.tcp_poses(state.q)
+            last["poses"] = np.array([p.position for p in controller.tcp_poses(state.q)])
         wrenches = np.empty((len(processors), 6))
         # Moments are moved to the TCP of the previous tick: one period old (≈ 0.1 mm).
-        poses = last["poses"]
+        positions = last["poses"]
         for k, (name, processor) in enumerate(processors.items()):
             reading = state.wrist[name]
             pose = reading.sensor_to_world
             wrenches[k] = processor.process(
-                reading.force, reading.torque, pose[:3, :3], pose[:3, 3], poses[k].position
+                reading.force, reading.torque, pose[:3, :3], pose[:3, 3], positions[k]
             )
         out = controller.tick(state.q, wrenches=wrenches, gaze_target=gaze)
-        if out.tcp_poses:
-            last["poses"] = out.tcp_poses
+        if len(out.tcp_pose_array):
+            last["poses"] = out.tcp_pose_array[:, :3]
         return RobotCommand(out.qdot, {}, {})
 
     return tick

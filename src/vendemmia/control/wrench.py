@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import mujoco
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -105,12 +106,13 @@ class WrenchProcessor:
         self, force: FloatArray, torque: FloatArray, rotation: FloatArray
     ) -> FloatArray:
         """h about the sensor origin, world frame, tool weight and bias removed."""
-        weight_up = np.array([0.0, 0.0, self.tool.mass * GRAVITY])
-        com_offset = rotation @ self.tool.center_of_mass
         out = np.empty(6)
-        out[:3] = rotation @ force - weight_up
-        out[3:] = rotation @ torque - cross3(com_offset, weight_up)
-        out -= self._bias
+        _wrench_into(
+            np.asarray(force, dtype=np.float64), np.asarray(torque, dtype=np.float64),
+            np.asarray(rotation, dtype=np.float64), _ZERO3, _ZERO3,
+            self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias, _ZERO3, _ZERO3,
+            out, 1.0,
+        )
         return out
 
     def calibrate_bias(self, force: ArrayLike, torque: ArrayLike, rotation: ArrayLike) -> None:
@@ -165,15 +167,76 @@ class WrenchProcessor:
             rotation: sensor → world rotation matrix at this sample.
             sensor_position, tcp_position: world positions (m) of the sensor and the TCP.
         """
-        wrench = self._unfiltered(force, torque, rotation)
-        wrench[:3] -= self._payload_force
-        wrench[3:] -= cross3(rotation @ self._payload_moment_arm, self._payload_force)
-        wrench[3:] += cross3(sensor_position - tcp_position, wrench[:3])
-        if self._filtered is None:
-            self._filtered = wrench
-        else:
-            self._filtered = self._filtered + self._alpha * (wrench - self._filtered)
+        first = self._filtered is None
+        if first:
+            self._filtered = np.empty(6)
+        _wrench_into(
+            force, torque, rotation, sensor_position, tcp_position, self.tool.mass * GRAVITY,
+            self.tool.center_of_mass, self._bias, self._payload_force,
+            self._payload_moment_arm, self._filtered, 1.0 if first else self._alpha,
+        )
         return self._filtered.copy()
+
+
+_ZERO3 = np.zeros(3)
+
+
+@nb.njit(cache=True, nogil=True)
+def _wrench_into(
+    force: FloatArray,
+    torque: FloatArray,
+    rotation: FloatArray,
+    sensor_position: FloatArray,
+    tcp_position: FloatArray,
+    weight: float,
+    center_of_mass: FloatArray,
+    bias: FloatArray,
+    payload_force: FloatArray,
+    payload_moment_arm: FloatArray,
+    out: FloatArray,
+    alpha: float,
+) -> None:
+    """h (N, N·m), world frame, about the TCP, from a raw reading (sensor frame): rotated to
+    the world, the tool's weight ``weight`` (N, at ``center_of_mass``, sensor frame), the
+    bias and the payload (force, world frame; moment arm, sensor frame) removed, and the
+    moment moved from the sensor to the TCP. ``out`` ← out + α (h − out): the first-order
+    low-pass (α = 1 writes h itself)."""
+    h = np.empty(6)
+    f = np.empty(3)
+    t = np.empty(3)
+    c = np.empty(3)
+    a = np.empty(3)
+    for i in range(3):
+        f[i] = rotation[i, 0] * force[0] + rotation[i, 1] * force[1] + rotation[i, 2] * force[2]
+        t[i] = (rotation[i, 0] * torque[0] + rotation[i, 1] * torque[1]
+                + rotation[i, 2] * torque[2])
+        c[i] = (rotation[i, 0] * center_of_mass[0] + rotation[i, 1] * center_of_mass[1]
+                + rotation[i, 2] * center_of_mass[2])
+        a[i] = (rotation[i, 0] * payload_moment_arm[0] + rotation[i, 1] * payload_moment_arm[1]
+                + rotation[i, 2] * payload_moment_arm[2])
+    f[2] -= weight  # the tool's weight, up: (0, 0, m g)
+    # The moment of the weight about the sensor: c × (0, 0, m g).
+    t[0] -= c[1] * weight
+    t[1] += c[0] * weight
+    for i in range(3):
+        h[i] = f[i] - bias[i] - payload_force[i]
+        h[3 + i] = t[i] - bias[3 + i]
+    p = payload_force
+    h[3] -= a[1] * p[2] - a[2] * p[1]
+    h[4] -= a[2] * p[0] - a[0] * p[2]
+    h[5] -= a[0] * p[1] - a[1] * p[0]
+    d0 = sensor_position[0] - tcp_position[0]
+    d1 = sensor_position[1] - tcp_position[1]
+    d2 = sensor_position[2] - tcp_position[2]
+    f0, f1, f2 = h[0], h[1], h[2]
+    h[3] += d1 * f2 - d2 * f1
+    h[4] += d2 * f0 - d0 * f2
+    h[5] += d0 * f1 - d1 * f0
+    for i in range(6):
+        if alpha == 1.0:  # (out may hold anything then)
+            out[i] = h[i]
+        else:
+            out[i] += alpha * (h[i] - out[i])
 
 
 def _rotation(field: str, value: ArrayLike) -> FloatArray:
