@@ -32,7 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import cv2
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -96,146 +96,174 @@ class DepthNoiseModel:
         farther by more than the threshold. Depths are metric z (m); the last array holds,
         on edge pixels, the depth (m, at most ``max_range``) on the other side of the jump.
         """
-        z = np.asarray(depth, dtype=np.float32)
-        ws = _Workspace.get(z.shape)
-        self._analyse(z, ws)
-        other = np.where(ws.near_side, ws.hi, ws.lo)
-        np.minimum(other, np.float32(self.max_range), out=other)
-        return ws.valid.copy(), ws.edge.copy(), ws.thin.copy(), other
+        z = np.ascontiguousarray(depth, dtype=np.float32)
+        valid = np.empty(z.shape, dtype=np.bool_)
+        edge = np.empty(z.shape, dtype=np.bool_)
+        thin = np.empty(z.shape, dtype=np.bool_)
+        other = np.empty(z.shape, dtype=np.float32)
+        _classify(z, *self._thresholds(), np.empty_like(z), valid, edge, thin, other)
+        return valid, edge, thin, other
 
-    def _analyse(self, z: NDArray[np.float32], ws: _Workspace) -> None:
-        """Fill ``ws`` with the masks of :meth:`masks` and the neighbourhood extremes.
-
-        Written for speed (this runs on every noisy frame): float32 throughout, OpenCV
-        morphology, and every intermediate in the reused buffers of ``ws`` (a fresh
-        full-frame array costs more in page faults than the arithmetic on it).
-        """
-        valid, zf, z_above, tmp, tmp2 = ws.valid, ws.zf, ws.z_above, ws.tmp, ws.tmp2
-        np.greater_equal(z, np.float32(self.min_range), out=valid)
-        np.less_equal(z, np.float32(self.max_range), out=ws.bool_tmp)
-        valid &= ws.bool_tmp
-        np.copyto(zf, z)  # invalid pixels count as very far (2 max_range)
-        np.logical_not(valid, out=ws.bool_tmp)
-        np.copyto(zf, np.float32(self.max_range * 2.0), where=ws.bool_tmp)
-        rel = np.float32(self.edge_jump_rel)
-        jump = np.float32(self.edge_jump)
-        np.multiply(zf, 1 + rel, out=z_above)  # farther than this: a jump away from the camera
-        z_above += jump
-        border = cv2.BORDER_REPLICATE
-        cv2.dilate(zf, _CROSS, dst=ws.hi, borderType=border)
-        cv2.erode(zf, _CROSS, dst=ws.lo, borderType=border)
-        np.greater(ws.hi, z_above, out=ws.near_side)
-        np.multiply(zf, 1 - rel, out=tmp)  # nearer than this: a jump toward the camera
-        tmp -= jump
-        np.less(ws.lo, tmp, out=ws.edge)
-        ws.edge |= ws.near_side
-        ws.edge &= valid
-        k = int(self.thin_width_px)
-        if k > 0:
-            row = np.ones((1, k + 1), dtype=np.uint8)
-            col = np.ones((k + 1, 1), dtype=np.uint8)
-            # Max over [x-k, x] and over [x, x+k]; thin if both sides are farther.
-            cv2.dilate(zf, row, dst=tmp, anchor=(k, 0), borderType=border)
-            cv2.dilate(zf, row, dst=tmp2, anchor=(0, 0), borderType=border)
-            np.minimum(tmp, tmp2, out=tmp)
-            cv2.dilate(zf, col, dst=tmp2, anchor=(0, k), borderType=border)
-            cv2.dilate(zf, col, dst=zf, anchor=(0, 0), borderType=border)  # zf: done with it
-            np.minimum(tmp2, zf, out=tmp2)
-            np.maximum(tmp, tmp2, out=tmp)
-            np.greater(tmp, z_above, out=ws.thin)
-            ws.thin &= valid
-        else:
-            ws.thin[...] = False
+    def _thresholds(self) -> tuple[float, float, float, float, int]:
+        return (self.min_range, self.max_range, self.edge_jump, self.edge_jump_rel,
+                int(self.thin_width_px))
 
     def apply(
         self, depth: NDArray[np.floating], rng: np.random.Generator
     ) -> NDArray[np.float32]:
         """Noisy float32 depth (m) from clean metric z-depth ``depth`` (H, W), 0 = invalid."""
-        z = np.asarray(depth, dtype=np.float32)
+        z = np.ascontiguousarray(depth, dtype=np.float32)
         if z.ndim != 2:
             raise InputError("depth", f"expected a 2-D image, got shape {z.shape}")
         if not np.isfinite(z).all():
             raise InputError("depth", "contains NaN or Inf")
         if not isinstance(rng, np.random.Generator):
             raise InputError("rng", "expected a numpy.random.Generator")
-        ws = _Workspace.get(z.shape)
-        self._analyse(z, ws)
         h, w = z.shape
-        u = _draw(_uniform_table(), h * w, rng).reshape(h, w)
-        gauss = _draw(_normal_table(), h * w, rng).reshape(h, w)
-
-        out = z.copy()
-        p_fly = (1.0 - self.edge_drop) * self.flying_fraction
-        drop = np.less(u, np.float32(self.edge_drop), out=ws.drop)
-        drop &= ws.edge
-        mask = ws.bool_tmp
-        if p_fly > 0.0:
-            flying = np.less(u, np.float32(self.edge_drop + p_fly), out=mask)
-            flying &= ws.edge
-            flying &= ~drop
-            fly = np.flatnonzero(flying)  # a few percent of the pixels at most
-            zf = z.ravel().take(fly)
-            other = np.where(ws.near_side.ravel().take(fly), ws.hi.ravel().take(fly),
-                             ws.lo.ravel().take(fly))
-            np.minimum(other, np.float32(self.max_range), out=other)
-            t = (u.ravel().take(fly) - np.float32(self.edge_drop)) / np.float32(p_fly)
-            out.ravel()[fly] = zf + (other - zf) * t
-        np.less(u, np.float32(self.thin_drop), out=mask)
-        mask &= ws.thin
-        drop |= mask
+        uniform, normal = _uniform_table(), _normal_table()
+        if h * w > uniform.size:
+            raise InputError("depth", f"at most {uniform.size} pixels, got {h * w}")
+        start_u = int(rng.integers(0, uniform.size))
+        start_g = int(rng.integers(0, normal.size))
+        ws = _Workspace.get(z.shape)
+        _classify(z, *self._thresholds(), ws.zf, ws.valid, ws.edge, ws.thin, ws.other)
+        out = np.empty_like(z)
+        _perturb(
+            z, ws.valid, ws.edge, ws.thin, ws.other, uniform, start_u, normal, start_g,
+            self.edge_drop, (1.0 - self.edge_drop) * self.flying_fraction, self.thin_drop,
+            self.subpixel / (self.focal_px * self.baseline), self.depth_unit,
+            self.min_range, self.max_range, out,
+        )
         n_drop = int(rng.binomial(h * w, self.dropout)) if self.dropout > 0.0 else 0
         if n_drop:
-            idx = rng.integers(0, h * w, n_drop)
-            drop.ravel()[idx] = True
-        # Gaussian error of standard deviation k z² (on the flying depth where it flies).
-        k = np.float32(self.subpixel / (self.focal_px * self.baseline))
-        noise = np.multiply(gauss, out, out=ws.tmp)
-        noise *= out
-        noise *= k
-        out += noise
-        if self.depth_unit > 0.0:
-            np.multiply(out, np.float32(1.0 / self.depth_unit), out=out)
-            np.rint(out, out=out)
-            np.multiply(out, np.float32(self.depth_unit), out=out)
-        keep = np.greater_equal(out, np.float32(self.min_range), out=mask)
-        keep &= ws.valid
-        np.less_equal(out, np.float32(self.max_range), out=ws.valid)  # valid: done with it
-        keep &= ws.valid
-        keep &= ~drop
-        out *= keep
+            out.ravel()[rng.integers(0, h * w, n_drop)] = 0.0
         return out
 
 
-_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=np.uint8)
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _classify(
+    z: NDArray[np.float32], min_range: float, max_range: float, edge_jump: float,
+    edge_jump_rel: float, thin_width: int, zf: NDArray[np.float32], valid: NDArray[np.bool_],
+    edge: NDArray[np.bool_], thin: NDArray[np.bool_], other: NDArray[np.float32],
+) -> None:
+    """The masks of :meth:`DepthNoiseModel.masks` into ``valid``, ``edge``, ``thin`` and
+    ``other``; ``zf`` is scratch: the depth with invalid pixels at 2 ``max_range`` (very
+    far). Image borders are replicated. Loops run along rows, so that they vectorise."""
+    h, w = z.shape
+    lo_r = np.float32(min_range)
+    hi_r = np.float32(max_range)
+    far = np.float32(2.0 * max_range)
+    jump = np.float32(edge_jump)
+    grow = np.float32(1.0 + edge_jump_rel)
+    shrink = np.float32(1.0 - edge_jump_rel)
+    for i in nb.prange(h):
+        for j in range(w):
+            value = z[i, j]
+            inside = (value >= lo_r) & (value <= hi_r)
+            valid[i, j] = inside
+            zf[i, j] = value if inside else far
+    k = thin_width
+    for i in nb.prange(h):
+        row = zf[i]
+        up = zf[max(i - 1, 0)]
+        down = zf[min(i + 1, h - 1)]
+        # Largest and smallest of the pixel and its 4-neighbours; the farthest within k
+        # pixels west, east, north and south.
+        largest = np.empty(w, dtype=np.float32)
+        smallest = np.empty(w, dtype=np.float32)
+        for j in range(w):
+            left = row[j - 1] if j > 0 else row[0]
+            right = row[j + 1] if j < w - 1 else row[w - 1]
+            a = max(row[j], up[j], down[j])
+            b = min(row[j], up[j], down[j])
+            largest[j] = max(a, max(left, right))
+            smallest[j] = min(b, min(left, right))
+        west = row.copy()
+        east = row.copy()
+        north = row.copy()
+        south = row.copy()
+        for d in range(1, k + 1):
+            above_row = zf[max(i - d, 0)]
+            below_row = zf[min(i + d, h - 1)]
+            for j in range(w):
+                north[j] = max(north[j], above_row[j])
+                south[j] = max(south[j], below_row[j])
+            for j in range(d, w):
+                west[j] = max(west[j], row[j - d])
+            for j in range(min(d, w)):
+                west[j] = max(west[j], row[0])
+            for j in range(w - d):
+                east[j] = max(east[j], row[j + d])
+            for j in range(max(w - d, 0), w):
+                east[j] = max(east[j], row[w - 1])
+        for j in range(w):
+            centre = row[j]
+            above = centre * grow + jump  # farther than this: a jump away from the camera
+            near_side = largest[j] > above
+            ok = valid[i, j]
+            edge[i, j] = ok & (near_side | (smallest[j] < centre * shrink - jump))
+            other[i, j] = min(largest[j] if near_side else smallest[j], hi_r)
+            thin[i, j] = ok & (k > 0) & (max(min(west[j], east[j]), min(north[j], south[j]))
+                                         > above)
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _perturb(
+    z: NDArray[np.float32], valid: NDArray[np.bool_], edge: NDArray[np.bool_],
+    thin: NDArray[np.bool_], other: NDArray[np.float32], uniform: NDArray[np.float32],
+    start_u: int, normal: NDArray[np.float32], start_g: int, edge_drop: float, p_fly: float,
+    thin_drop: float, k: float, depth_unit: float, min_range: float, max_range: float,
+    out: NDArray[np.float32],
+) -> None:
+    """Steps 2–4 and 6 of the model (module docstring) per pixel, one uniform and one
+    Gaussian sample each, read from the tables from the given offsets."""
+    h, w = z.shape
+    size_u = uniform.shape[0]
+    size_g = normal.shape[0]
+    drop_edge = np.float32(edge_drop)
+    fly_until = np.float32(edge_drop + p_fly)
+    fly_scale = np.float32(1.0 / p_fly) if p_fly > 0.0 else np.float32(0.0)
+    drop_thin = np.float32(thin_drop)
+    gain = np.float32(k)
+    unit = np.float32(depth_unit)
+    inverse_unit = np.float32(1.0 / depth_unit) if depth_unit > 0.0 else np.float32(0.0)
+    lo_r = np.float32(min_range)
+    hi_r = np.float32(max_range)
+    for i in nb.prange(h):
+        for j in range(w):
+            a = start_u + i * w + j
+            b = start_g + i * w + j
+            u = uniform[a - size_u if a >= size_u else a]  # the tables wrap around
+            g = normal[b - size_g if b >= size_g else b]
+            value = z[i, j]
+            dropped = False
+            if edge[i, j]:
+                if u < drop_edge:
+                    dropped = True
+                elif u < fly_until:  # a flying pixel, between the two sides of the jump
+                    value = value + (other[i, j] - value) * ((u - drop_edge) * fly_scale)
+            if thin[i, j] and u < drop_thin:
+                dropped = True
+            value += g * value * value * gain
+            if unit > 0.0:
+                value = np.float32(np.rint(value * inverse_unit)) * unit
+            keep = valid[i, j] and not dropped and lo_r <= value <= hi_r
+            out[i, j] = value if keep else np.float32(0.0)
 
 
 class _Workspace:
-    """Reused per-shape buffers of the noise model (one set per image size, per process).
-
-    The model's results never alias them: :meth:`DepthNoiseModel.apply` returns a fresh
-    array and :meth:`DepthNoiseModel.masks` copies what it returns. Not for concurrent use
-    from several threads.
-
-    Float buffers hold depths in m: ``zf`` the depth with invalid pixels at 2 ``max_range``,
-    ``z_above`` the threshold beyond which a neighbour is across a jump away from the camera,
-    ``hi``/``lo`` the largest/smallest depth among the pixel and its 4-neighbours.
-    """
+    """Reused per-shape buffers of the noise model (one set per image size, per process):
+    ``zf`` the depth with invalid pixels very far, and the masks of :meth:`masks`. The model's
+    results never alias them. Not for concurrent use from several threads."""
 
     _cache: ClassVar[dict[tuple[int, ...], _Workspace]] = {}
 
     def __init__(self, shape: tuple[int, ...]) -> None:
         self.zf = np.empty(shape, dtype=np.float32)
-        self.z_above = np.empty(shape, dtype=np.float32)
-        self.hi = np.empty(shape, dtype=np.float32)
-        self.lo = np.empty(shape, dtype=np.float32)
-        self.tmp = np.empty(shape, dtype=np.float32)
-        self.tmp2 = np.empty(shape, dtype=np.float32)
+        self.other = np.empty(shape, dtype=np.float32)
         self.valid = np.empty(shape, dtype=bool)
         self.edge = np.empty(shape, dtype=bool)
         self.thin = np.empty(shape, dtype=bool)
-        self.near_side = np.empty(shape, dtype=bool)
-        self.drop = np.empty(shape, dtype=bool)
-        self.bool_tmp = np.empty(shape, dtype=bool)
 
     @classmethod
     def get(cls, shape: tuple[int, ...]) -> _Workspace:
@@ -267,21 +295,6 @@ def _uniform_table() -> NDArray[np.float32]:
         table.flags.writeable = False
         _TABLES["uniform"] = table
     return table
-
-
-def _draw(table: NDArray[np.float32], n: int, rng: np.random.Generator) -> NDArray[np.float32]:
-    """``n`` samples: a contiguous run of a fixed table from an offset drawn from ``rng``.
-
-    Within a frame every pixel gets a distinct, independent sample; successive frames use
-    different offsets. Drawing 300 000 fresh Gaussians costs ≈ 5 ms here, this ≈ 0.2 ms.
-    """
-    if n > table.size:
-        return rng.standard_normal(n, dtype=np.float32)
-    start = int(rng.integers(0, table.size))
-    end = start + n
-    if end <= table.size:
-        return table[start:end]  # a read-only view: the callers never write into it
-    return np.concatenate([table[start:], table[: end - table.size]])
 
 
 def clean_range_gate(depth: NDArray[np.floating], model: DepthNoiseModel) -> NDArray[np.float32]:
