@@ -251,17 +251,16 @@ class SharedController:
                 ``strict``, also a malformed reading.
         """
         if modes is not None:
-            for name in modes:
+            for name, mode in modes.items():
                 if name not in self._modes:
                     raise InputError("modes", f"no arm named {name!r}")
-            for name, mode in modes.items():
-                if not isinstance(mode, ArmMode):
+                if mode.__class__ is not ArmMode:
                     raise InputError(f"modes[{name!r}]", f"expected an ArmMode, got {mode!r}")
         if targets is not None:
             for name, target in targets.items():
                 if name not in self._modes:
                     raise InputError("targets", f"no arm named {name!r}")
-                if target is not None and not isinstance(target, EndEffectorTarget):
+                if target is not None and target.__class__ is not EndEffectorTarget:
                     raise InputError(f"targets[{name!r}]", "expected an EndEffectorTarget")
 
         n_arms = len(self.arm_names)
@@ -299,10 +298,16 @@ class SharedController:
                     self._last_target[name] = None
                 self._modes[name] = mode
         for k, name in enumerate(self.arm_names):
-            guided = self._modes[name] is _HAND_GUIDING
-            self._hand_guided[k] = guided
-            if not guided:
-                self._packed_targets[k] = self._resolve_target(name, targets).packed
+            if self._modes[name] is _HAND_GUIDING:
+                self._hand_guided[k] = 1
+                continue
+            self._hand_guided[k] = 0
+            target = None if targets is None else targets.get(name)
+            if target is not None:
+                self._last_target[name] = target
+            else:
+                target = self._resolve_target(name)
+            self._packed_targets[k] = target.packed
 
         # v_p of Eq. 20: J(q) q̇ from the measured q̇, else the twist commanded at the previous
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
@@ -347,13 +352,9 @@ class SharedController:
             hqp=result,
         )
 
-    def _resolve_target(
-        self, name: str, targets: Mapping[str, EndEffectorTarget | None] | None
-    ) -> EndEffectorTarget:
-        target = None if targets is None else targets.get(name)
-        if target is not None:
-            self._last_target[name] = target
-            return target
+    def _resolve_target(self, name: str) -> EndEffectorTarget:
+        """The target of an arm given none this tick: its last one, held still, or its
+        hold pose."""
         last = self._last_target[name]
         if last is not None:
             # The planner stopped sending samples: hold its last pose, motionless.

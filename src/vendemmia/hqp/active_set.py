@@ -65,7 +65,7 @@ _PRIMAL_TOL = 1e-12
 _DUAL_TOL = 1e-11
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _cholesky(a: np.ndarray, size: int) -> bool:
     """Overwrite the lower triangle of ``a[:size, :size]`` with L, a = L Lᵀ; False when a pivot
     is not safely positive (relative to the largest)."""
@@ -91,7 +91,7 @@ def _cholesky(a: np.ndarray, size: int) -> bool:
     return True
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
     """Cholesky factor of a positive semidefinite ``a[:size, :size]`` (lower triangle, in
     place) that drops the rows linearly dependent on the ones before: such a row gets a unit
@@ -121,7 +121,7 @@ def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
     return count
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _forward(L: np.ndarray, size: int, v: np.ndarray) -> None:
     """v ← L⁻¹ v in place."""
     for i in range(size):
@@ -131,7 +131,7 @@ def _forward(L: np.ndarray, size: int, v: np.ndarray) -> None:
         v[i] = s / L[i, i]
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
     """v ← L⁻ᵀ v in place."""
     for i in range(size - 1, -1, -1):
@@ -141,7 +141,7 @@ def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
         v[i] = s / L[i, i]
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _level(
     level: int,
     rows: np.ndarray,
@@ -354,7 +354,7 @@ def _level(
     return _OK
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST)
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def certify_equality_cascade(
     rows: np.ndarray,
     targets: np.ndarray,

@@ -75,6 +75,7 @@ _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
 _DAQP_INF = 1e30  # DAQP takes bounds at or beyond ±1e30 as absent
+_FLOAT64 = np.dtype(np.float64)
 # 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
 _TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
 # A held inequality band narrower than this (normalised) gets stiffness like an equality row:
@@ -110,6 +111,30 @@ def _clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
         out_lower[j] = lo
         out_upper[j] = hi
     return ok
+
+
+@nb.njit(cache=True, nogil=True)
+def _clamp_and_certify(
+    lower: FloatArray, upper: FloatArray, box_lower: FloatArray, box_upper: FloatArray,
+    rows: FloatArray, targets: FloatArray, offsets: np.ndarray, regularization: float,
+    guess: np.ndarray, x_levels: FloatArray, norms2: FloatArray,
+) -> int:
+    """:func:`_clamp_box` then :func:`certify_equality_cascade` in one call: −1 for a bad
+    box, else the number of levels certified."""
+    if not _clamp_box(lower, upper, box_lower, box_upper):
+        return -1
+    return certify_equality_cascade(
+        rows, targets, offsets, regularization, box_lower, box_upper, guess, x_levels, norms2
+    )
+
+
+def _is_vector(value: object, n: int) -> bool:
+    """A float64 (n,) array already (the hot path skips the conversion)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64  # type: ignore[union-attr]
+        and value.shape == (n,)  # type: ignore[union-attr]
+    )
 
 
 class _Workspace:
@@ -264,9 +289,14 @@ class HierarchicalSolver:
         Raises:
             InputError: on malformed input, naming the field.
         """
+        return self._solve(levels, self._box("lower", lower), self._box("upper", upper), True)
+
+    def _solve(
+        self, levels: Sequence[Level], lo: FloatArray, hi: FloatArray, certify: bool
+    ) -> HqpResult:
+        """:meth:`solve` on a checked box; ``certify=False`` skips the active-set check (the
+        caller has just tried it)."""
         n = self.n
-        lo = self._box("lower", lower)
-        hi = self._box("upper", upper)
         total_rows = 0
         for index, level in enumerate(levels):
             if not isinstance(level, Level):
@@ -292,7 +322,7 @@ class HierarchicalSolver:
         # needs no QP: check them exactly (see vendemmia.hqp.active_set).
         equality_only = shared and not levels[-1]._m_ineq if levels else False
         if equality_only:
-            certified = self._certify_levels(levels, box_lo, box_hi)
+            certified = self._certify_levels(levels, box_lo, box_hi) if certify else None
             if certified is not None:
                 return certified
             guess = self._guess
@@ -524,19 +554,18 @@ class HierarchicalSolver:
         are built (and validated) only when the active-set check does not settle it.
         """
         n = self.n
-        lo = self._box("lower", lower)
-        hi = self._box("upper", upper)
-        box_lo, box_hi = self._bl[:n], self._bu[:n]
-        if not _clamp_box(lo, hi, box_lo, box_hi):
-            self._reject_box(lo, hi)
-        result = self._certify(rows, targets, offsets, names, box_lo, box_hi)
-        if result is not None:
-            return result
+        lo = lower if _is_vector(lower, n) else self._box("lower", lower)
+        hi = upper if _is_vector(upper, n) else self._box("upper", upper)
+        h = len(names)
+        if self._guess.shape[0] == h:
+            result = self._certify(rows, targets, offsets, names, lo, hi)
+            if result is not None:
+                return result
         levels = [
             Level(name, eq_matrix=rows[a:b], eq_target=targets[a:b])
             for name, a, b in zip(names, offsets[:-1].tolist(), offsets[1:].tolist(), strict=True)
         ]
-        return self.solve(levels, lo, hi)
+        return self._solve(levels, lo, hi, False)
 
     def _certify_levels(
         self, levels: Sequence[Level], box_lo: FloatArray, box_hi: FloatArray
@@ -571,19 +600,22 @@ class HierarchicalSolver:
     ) -> HqpResult | None:
         """The solution of an all-equality hierarchy if the active sets of the last solve
         still hold at every level (checked exactly, see :mod:`vendemmia.hqp.active_set`),
-        else None."""
+        else None. The box (infinities allowed) is checked and clamped here."""
         h = len(names)
         if self._guess.shape[0] != h:
             return None
         if self._x_levels.shape[0] != h:
             self._x_levels = np.empty((h, self.n))
             self._norms2 = np.empty((h, 2))
+        n = self.n
         start = perf_counter()
-        done = certify_equality_cascade(
-            rows, targets, offsets, self.regularization, box_lo, box_hi,
-            self._guess, self._x_levels, self._norms2,
+        done = _clamp_and_certify(
+            box_lo, box_hi, self._bl[:n], self._bu[:n], rows, targets, offsets,
+            self.regularization, self._guess, self._x_levels, self._norms2,
         )
         elapsed = (perf_counter() - start) / h
+        if done < 0:
+            self._reject_box(box_lo, box_hi)
         if done < h:
             return None
         slack_tol = self.slack_tolerance
