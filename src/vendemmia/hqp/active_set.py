@@ -66,6 +66,27 @@ _DUAL_TOL = 1e-11
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _pivot(a: np.ndarray, j: int) -> float:
+    """What is left of ``a[j, j]`` once the columns before ``j`` are eliminated."""
+    d = a[j, j]
+    for k in range(j):
+        d -= a[j, k] * a[j, k]
+    return d
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _eliminate(a: np.ndarray, j: int, size: int, pivot: float) -> None:
+    """Write column ``j`` of L below the diagonal, given its (positive) pivot."""
+    d = np.sqrt(pivot)
+    a[j, j] = d
+    for i in range(j + 1, size):
+        s = a[i, j]
+        for k in range(j):
+            s -= a[i, k] * a[j, k]
+        a[i, j] = s / d
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def _cholesky(a: np.ndarray, size: int) -> bool:
     """Overwrite the lower triangle of ``a[:size, :size]`` with L, a = L Lᵀ; False when a pivot
     is not safely positive (relative to the largest)."""
@@ -76,18 +97,10 @@ def _cholesky(a: np.ndarray, size: int) -> bool:
         return False
     floor = (_PIVOT_RATIO * np.sqrt(largest)) ** 2
     for j in range(size):
-        d = a[j, j]
-        for k in range(j):
-            d -= a[j, k] * a[j, k]
+        d = _pivot(a, j)
         if not d > floor:
             return False
-        d = np.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, size):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
+        _eliminate(a, j, size, d)
     return True
 
 
@@ -98,10 +111,8 @@ def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
     pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped."""
     count = 0
     for j in range(size):
-        d = a[j, j]
-        original = d
-        for k in range(j):
-            d -= a[j, k] * a[j, k]
+        original = a[j, j]
+        d = _pivot(a, j)
         dropped[j] = not d > _DEPENDENT * original
         if dropped[j]:
             count += 1
@@ -111,13 +122,7 @@ def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
             for i in range(j + 1, size):
                 a[i, j] = 0.0
             continue
-        d = np.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, size):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
+        _eliminate(a, j, size, d)
     return count
 
 
