@@ -206,7 +206,8 @@ def format_control_benchmark(figures: dict[str, Any]) -> str:
         f"{figures['ticks']} closed-loop ticks",
         f"  full tick (kinematics + tasks + HQP): median {figures['tick_median_us']:.1f} us, "
         f"p99 {figures['tick_p99_us']:.1f} us",
-        f"  of which in the solver: median {figures['hqp_median_us']:.1f} us",
+        f"  of which the compiled call (assembly, kinematics, active-set check): median "
+        f"{figures['hqp_median_us']:.1f} us",
         f"  ticks settled by the active-set check: "
         f"{figures['ticks_settled_by_active_set_check']} (tick median "
         f"{_format_us(figures['tick_median_us_active_set_check'])}); by the DAQP cascade: "

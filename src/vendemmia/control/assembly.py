@@ -19,6 +19,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from vendemmia.hqp.active_set import clamp_and_certify
 from vendemmia.robot.compiled_kinematics import forward_into
 from vendemmia.tasks.admittance import admittance_target_into
 from vendemmia.tasks.gaze import gaze_rows_into
@@ -28,7 +29,13 @@ from vendemmia.tasks.planar_base import expand_into, reduce_box_into, reduce_col
 from vendemmia.tasks.posture import posture_target_into
 from vendemmia.validation import FloatArray
 
-__all__ = ["BAD_READING_FIELDS", "BASE_NONE", "assemble_hierarchy", "command_from_solution"]
+__all__ = [
+    "BAD_READING_FIELDS",
+    "BASE_NONE",
+    "assemble_and_check",
+    "assemble_hierarchy",
+    "command_from_solution",
+]
 
 #: ``base[0]`` when the robot has no planar base (u is q̇ itself).
 BASE_NONE = -1
@@ -233,3 +240,46 @@ def command_from_solution(
         for j in range(n):
             s += jacobian[r, j] * qdot[j]
         twists[r // 6, r % 6] = s
+
+
+@nb.njit(cache=True, nogil=True)
+def assemble_and_check(
+    q: FloatArray, model: int, data: int, qpos: FloatArray, qpos_index: np.ndarray,
+    jacobian_sites: np.ndarray, jacobians: FloatArray, dof_index: np.ndarray,
+    site_xpos: FloatArray, site_xmat: FloatArray, tcp_sites: np.ndarray, head_site: int,
+    wrenches: FloatArray, qdot: FloatArray, previous_twists: FloatArray,
+    hand_guided: np.ndarray, targets: FloatArray, gaze_target: FloatArray, gains: FloatArray,
+    limits: FloatArray, nominal: FloatArray, bounded: np.ndarray, posture_rows: np.ndarray,
+    scalars: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
+    q_rows: FloatArray, rows: FloatArray, row_targets: FloatArray, box: FloatArray,
+    poses: FloatArray, offsets: np.ndarray, guess: np.ndarray, x_levels: FloatArray,
+    norms2: FloatArray, box_lower: FloatArray, box_upper: FloatArray, regularization: float,
+    qdot_command: FloatArray, twists: FloatArray,
+) -> tuple[int, int]:
+    """The whole compiled tick: :func:`assemble_hierarchy`, then the solver's active-set
+    check (:func:`vendemmia.hqp.active_set.clamp_and_certify`, on the solver's buffers from
+    ``HierarchicalSolver.check_buffers``) and, when it settles both levels,
+    :func:`command_from_solution` into ``qdot_command`` and ``twists``.
+
+    Returns:
+        (rows, levels certified): rows < 0 is :func:`assemble_hierarchy`'s error code;
+        levels certified < 2 leaves the tick to the DAQP cascade (−1: a bad box).
+    """
+    m = assemble_hierarchy(
+        q, model, data, qpos, qpos_index, jacobian_sites, jacobians, dof_index, site_xpos,
+        site_xmat, tcp_sites, head_site, wrenches, qdot, previous_twists, hand_guided,
+        targets, gaze_target, gains, limits, nominal, bounded, posture_rows, scalars, base,
+        kept, jacobian, q_rows, rows, row_targets, box, poses,
+    )
+    if m < 0:
+        return m, 0
+    offsets[2] = m
+    n_u = kept.shape[0]
+    done = clamp_and_certify(
+        box[0, :n_u], box[1, :n_u], box_lower, box_upper, rows[:m], row_targets[:m], offsets,
+        regularization, guess, x_levels, norms2,
+    )
+    if done == offsets.shape[0] - 1:
+        command_from_solution(x_levels[done - 1], q, base, kept, jacobian, qdot_command,
+                              twists)
+    return m, done

@@ -30,6 +30,7 @@ configuration are validated when they are built, and raise :class:`~vendemmia.In
 from __future__ import annotations
 
 from collections.abc import Mapping
+from time import perf_counter
 
 import mujoco
 import numpy as np
@@ -38,7 +39,7 @@ from numpy.typing import ArrayLike
 from vendemmia.control.assembly import (
     BAD_READING_FIELDS,
     BASE_NONE,
-    assemble_hierarchy,
+    assemble_and_check,
     command_from_solution,
 )
 from vendemmia.control.config import ControllerConfig
@@ -314,7 +315,11 @@ class SharedController:
         previous_twists = self._previous_twists if qdot is None else self._measured_twists
         use_gaze = gaze_target is not None and self._head_site >= 0
         poses = np.empty((n_arms, 13))
-        m = assemble_hierarchy(
+        qdot_command = np.empty(self.n)
+        twists = np.empty((n_arms, 6))
+        check = self.solver.check_buffers(len(_LEVEL_NAMES))
+        start = perf_counter()
+        m, certified = assemble_and_check(
             q_array, kin.model_address, kin.data_address, kin.qpos, kin.qpos_index,
             kin.jacobian_sites, kin.jacobians, kin.dof_index, kin.site_xpos, kin.site_xmat,
             kin.tcp_site_ids, self._head_site, h, qdot_array, previous_twists,
@@ -322,23 +327,26 @@ class SharedController:
             self._gain_rows, self._limit_rows, self.posture.nominal, self.posture.bounded,
             self._posture_rows_with_gaze, self._scalars, self._base, self._kept,
             self._jacobian, self._q_rows, self._rows, self._row_targets, self._box, poses,
+            self._offsets, *check, qdot_command, twists,
         )
+        elapsed = perf_counter() - start
         if m < 0:
             field = BAD_READING_FIELDS[m]
             if field == "hierarchy":
                 return self._reject("hierarchy: a task row is not finite", modes)
             return self._bad_reading(field, strict, modes)
-        self._offsets[2] = m
         self._solved = True
-        result = self.solver.solve_stacked(
-            self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
-            self._lower_u, self._upper_u,
-        )
-        qdot_command = np.empty(self.n)
-        twists = np.empty((n_arms, 6))
-        command_from_solution(
-            result.x, q_array, self._base, self._kept, self._jacobian, qdot_command, twists
-        )
+        if certified == len(_LEVEL_NAMES):
+            # The time of the whole compiled tick, shared by the levels: an upper bound.
+            result = self.solver.certified_result(_LEVEL_NAMES, elapsed / certified)
+        else:
+            result = self.solver.solve_stacked(
+                self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
+                self._lower_u, self._upper_u, check=False,
+            )
+            command_from_solution(
+                result.x, q_array, self._base, self._kept, self._jacobian, qdot_command, twists
+            )
         self._previous_twists = twists
         failed = [r.name for r in result.levels if r.status is _FAILED]
         return ControlOutput(

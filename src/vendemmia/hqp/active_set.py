@@ -35,7 +35,17 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["AT_LOWER", "AT_UPPER", "FREE", "MIN_RELATIVE_EPS", "certify_equality_cascade"]
+from vendemmia.validation import FloatArray
+
+__all__ = [
+    "AT_LOWER",
+    "AT_UPPER",
+    "FREE",
+    "MIN_RELATIVE_EPS",
+    "certify_equality_cascade",
+    "clamp_and_certify",
+    "clamp_box",
+]
 
 FREE = 0
 AT_LOWER = -1
@@ -47,6 +57,7 @@ MIN_RELATIVE_EPS = 3e-11
 # A Cholesky pivot below this fraction of the largest one means a system too ill-conditioned
 # to certify (condition number beyond ~1e12): leave that level to DAQP.
 _PIVOT_RATIO = 1e-6
+_DAQP_INF = 1e30  # bounds at or beyond ±1e30 are absent (DAQP's convention)
 # Reassociation lets the compiler vectorise the small dot products; no-NaN/no-Inf
 # assumptions are left out, since the checks below rely on NaN comparing False.
 _FAST = {"reassoc", "contract", "nsz"}
@@ -416,3 +427,37 @@ def certify_equality_cascade(
         if outcome != _OK:
             return level
     return levels
+
+
+@nb.njit(cache=True, nogil=True)
+def clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
+               out_upper: FloatArray) -> bool:
+    """Copy the box with infinities as DAQP's ±1e30; False unless ``lower ≤ upper`` holds
+    everywhere, which also rejects NaN, lower = +inf and upper = −inf (a clamped ±1e30 cannot
+    reach an infinity on the wrong side)."""
+    ok = True
+    for j in range(lower.shape[0]):
+        lo = lower[j]
+        hi = upper[j]
+        ok &= lo <= hi  # False for NaN
+        lo = max(lo, -_DAQP_INF)  # only ever raised: lower = +inf stays +inf
+        hi = min(hi, _DAQP_INF)
+        ok &= lo <= hi
+        out_lower[j] = lo
+        out_upper[j] = hi
+    return ok
+
+
+@nb.njit(cache=True, nogil=True)
+def clamp_and_certify(
+    lower: FloatArray, upper: FloatArray, box_lower: FloatArray, box_upper: FloatArray,
+    rows: FloatArray, targets: FloatArray, offsets: np.ndarray, regularization: float,
+    guess: np.ndarray, x_levels: FloatArray, norms2: FloatArray,
+) -> int:
+    """:func:`clamp_box` then :func:`certify_equality_cascade` in one call: −1 for a bad
+    box, else the number of levels certified."""
+    if not clamp_box(lower, upper, box_lower, box_upper):
+        return -1
+    return certify_equality_cascade(
+        rows, targets, offsets, regularization, box_lower, box_upper, guess, x_levels, norms2
+    )

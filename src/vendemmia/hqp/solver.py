@@ -51,9 +51,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from time import perf_counter
+from typing import NamedTuple
 
 import daqp
-import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -63,13 +63,14 @@ from vendemmia.hqp.active_set import (
     AT_UPPER,
     FREE,
     MIN_RELATIVE_EPS,
-    certify_equality_cascade,
+    clamp_and_certify,
+    clamp_box,
 )
 from vendemmia.hqp.level import Level
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
 from vendemmia.validation import FloatArray, as_positive
 
-__all__ = ["HierarchicalSolver"]
+__all__ = ["CheckBuffers", "HierarchicalSolver"]
 
 _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
@@ -94,40 +95,6 @@ _STRONG_EPS_PROX = 1e-3  # the last resort
 _MIN_RELATIVE_EPS = MIN_RELATIVE_EPS  # Tikhonov weight relative to the mean curvature, at least
 
 
-@nb.njit(cache=True, nogil=True)
-def _clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
-               out_upper: FloatArray) -> bool:
-    """Copy the box with infinities as DAQP's ±1e30; False unless ``lower ≤ upper`` holds
-    everywhere, which also rejects NaN, lower = +inf and upper = −inf (a clamped ±1e30 cannot
-    reach an infinity on the wrong side)."""
-    ok = True
-    for j in range(lower.shape[0]):
-        lo = lower[j]
-        hi = upper[j]
-        ok &= lo <= hi  # False for NaN
-        lo = max(lo, -_DAQP_INF)  # only ever raised: lower = +inf stays +inf
-        hi = min(hi, _DAQP_INF)
-        ok &= lo <= hi
-        out_lower[j] = lo
-        out_upper[j] = hi
-    return ok
-
-
-@nb.njit(cache=True, nogil=True)
-def _clamp_and_certify(
-    lower: FloatArray, upper: FloatArray, box_lower: FloatArray, box_upper: FloatArray,
-    rows: FloatArray, targets: FloatArray, offsets: np.ndarray, regularization: float,
-    guess: np.ndarray, x_levels: FloatArray, norms2: FloatArray,
-) -> int:
-    """:func:`_clamp_box` then :func:`certify_equality_cascade` in one call: −1 for a bad
-    box, else the number of levels certified."""
-    if not _clamp_box(lower, upper, box_lower, box_upper):
-        return -1
-    return certify_equality_cascade(
-        rows, targets, offsets, regularization, box_lower, box_upper, guess, x_levels, norms2
-    )
-
-
 def _is_vector(value: object, n: int) -> bool:
     """A float64 (n,) array already (the hot path skips the conversion)."""
     return (
@@ -135,6 +102,19 @@ def _is_vector(value: object, n: int) -> bool:
         and value.dtype is _FLOAT64  # type: ignore[union-attr]
         and value.shape == (n,)  # type: ignore[union-attr]
     )
+
+
+class CheckBuffers(NamedTuple):
+    """The solver's arrays for the active-set check (see :meth:`HierarchicalSolver.
+    check_buffers`): the guesses and solutions per level, the level norms, the clamped box
+    and the Tikhonov weight ε."""
+
+    guess: np.ndarray
+    x_levels: FloatArray
+    norms2: FloatArray
+    box_lower: FloatArray
+    box_upper: FloatArray
+    regularization: float
 
 
 class _Workspace:
@@ -254,6 +234,7 @@ class HierarchicalSolver:
         self._offsets = np.zeros(1, dtype=np.int64)
         self._x_levels = np.empty((0, self.n))
         self._norms2 = np.empty((0, 2))
+        self._check: CheckBuffers | None = None
 
     def _grow(self, rows: int) -> None:
         """Size the store of held rows for ``rows`` rows. The bound vectors start with the
@@ -316,7 +297,7 @@ class HierarchicalSolver:
         stiff = held if shared else self._stiff
         # Copy the box in front of the bound vectors, infinities as DAQP's ±1e30.
         box_lo, box_hi = bl[:n], bu[:n]
-        if not _clamp_box(lo, hi, box_lo, box_hi):
+        if not clamp_box(lo, hi, box_lo, box_hi):
             self._reject_box(lo, hi)
         # An all-equality hierarchy whose active sets have not changed since the last solve
         # needs no QP: check them exactly (see vendemmia.hqp.active_set).
@@ -544,6 +525,8 @@ class HierarchicalSolver:
         names: Sequence[str],
         lower: FloatArray,
         upper: FloatArray,
+        *,
+        check: bool = True,
     ) -> HqpResult:
         """Solve an all-equality hierarchy given as stacked rows, for a caller that built
         them itself (a control tick): level ``i`` is ``rows[offsets[i]:offsets[i + 1]] x =
@@ -551,13 +534,14 @@ class HierarchicalSolver:
 
         The arrays must be finite float64 with ``n`` columns, the box as in :meth:`solve`
         (it is checked). The same solution as :meth:`solve` on the same levels; the levels
-        are built (and validated) only when the active-set check does not settle it.
+        are built (and validated) only when the active-set check does not settle it;
+        ``check=False`` skips the check (the caller ran it, see :meth:`check_buffers`).
         """
         n = self.n
         lo = lower if _is_vector(lower, n) else self._box("lower", lower)
         hi = upper if _is_vector(upper, n) else self._box("upper", upper)
         h = len(names)
-        if self._guess.shape[0] == h:
+        if check and self._guess.shape[0] == h:
             result = self._certify(rows, targets, offsets, names, lo, hi)
             if result is not None:
                 return result
@@ -604,28 +588,56 @@ class HierarchicalSolver:
         h = len(names)
         if self._guess.shape[0] != h:
             return None
-        if self._x_levels.shape[0] != h:
-            self._x_levels = np.empty((h, self.n))
-            self._norms2 = np.empty((h, 2))
-        n = self.n
+        buffers = self.check_buffers(h)
         start = perf_counter()
-        done = _clamp_and_certify(
-            box_lo, box_hi, self._bl[:n], self._bu[:n], rows, targets, offsets,
-            self.regularization, self._guess, self._x_levels, self._norms2,
+        done = clamp_and_certify(
+            box_lo, box_hi, buffers.box_lower, buffers.box_upper, rows, targets, offsets,
+            self.regularization, buffers.guess, buffers.x_levels, buffers.norms2,
         )
         elapsed = (perf_counter() - start) / h
         if done < 0:
             self._reject_box(box_lo, box_hi)
         if done < h:
             return None
-        slack_tol = self.slack_tolerance
-        reports = []
-        for name, (eq2, value2) in zip(names, self._norms2.tolist(), strict=True):
-            slack = math.sqrt(eq2)
-            relaxed = slack > slack_tol and slack > slack_tol * (1.0 + math.sqrt(value2))
-            status = _RELAXED if relaxed else _OPTIMAL
-            reports.append(LevelReport(name, status, slack, slack, 0.0, 0, elapsed))
-        return HqpResult(self._x_levels[h - 1].copy(), tuple(reports))
+        return self.certified_result(names, elapsed)
+
+    def check_buffers(self, h: int) -> CheckBuffers:
+        """The arrays of the active-set check for a hierarchy of ``h`` levels, for a caller
+        that runs :func:`~vendemmia.hqp.active_set.clamp_and_certify` in its own compiled
+        code (a control tick) and then calls :meth:`certified_result` or, when the check did
+        not settle it, :meth:`solve_stacked` with ``check=False``."""
+        buffers = self._check
+        if (
+            buffers is not None
+            and buffers.guess is self._guess
+            and buffers.x_levels.shape[0] == h
+            and buffers.box_lower.base is self._bl
+        ):
+            return buffers
+        n = self.n
+        if self._guess.shape[0] != h:
+            self._guess = np.zeros((h, n), dtype=np.int8)
+        if self._x_levels.shape[0] != h:
+            self._x_levels = np.empty((h, n))
+            self._norms2 = np.empty((h, 2))
+        self._check = CheckBuffers(self._guess, self._x_levels, self._norms2, self._bl[:n],
+                                   self._bu[:n], self.regularization)
+        return self._check
+
+    def certified_result(self, names: Sequence[str], solve_time_s: float) -> HqpResult:
+        """The result of a hierarchy the active-set check settled (in :meth:`check_buffers`),
+        each level reporting ``solve_time_s`` and no QP iterations."""
+        tol = self.slack_tolerance
+        sqrt = math.sqrt
+        reports = tuple(
+            LevelReport(name, _RELAXED if slack > tol * (1.0 + sqrt(value2)) else _OPTIMAL,
+                        slack, slack, 0.0, 0, solve_time_s)
+            for name, slack, value2 in (
+                (name, sqrt(eq2), value2)
+                for name, (eq2, value2) in zip(names, self._norms2.tolist(), strict=True)
+            )
+        )
+        return HqpResult(self._x_levels[len(names) - 1].copy(), reports)
 
     def _recover(
         self,
