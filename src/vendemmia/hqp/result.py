@@ -39,8 +39,11 @@ class LevelReport(NamedTuple):
         equality_residual_norm: ``‖A_i x_i − b_i‖`` (0 without equality rows).
         inequality_violation_norm: distance of ``C_i x_i`` to ``[l_i, u_i]`` (0 without
             inequality rows).
-        iterations: active-set iterations the QP solver used.
-        solve_time_s: wall-clock time of this level's QP update and solve, in seconds.
+        iterations: active-set iterations the QP solver used (0 when the active-set check
+            settled the level: no QP was solved).
+        solve_time_s: wall-clock time of this level's QP update and solve, in seconds; for
+            a level settled by the active-set check, its share of the check (of the whole
+            compiled call, in a control tick).
     """
 
     name: str
