@@ -64,15 +64,19 @@ _AUTONOMOUS = ArmMode.AUTONOMOUS
 _FAILED = LevelStatus.SOLVER_FAILED
 _LEVEL_NAMES = ("interaction", "redundancy")
 _EMPTY = np.empty(0)
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _reading(field: str, value: object, shape: tuple[int, ...]) -> tuple[FloatArray, str | None]:
     """The reading as a float64 array, and why it cannot be used (None if it has ``shape``;
     finiteness is checked by the compiled assembly, in the same pass as the rows)."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        return _EMPTY, f"{field}: not numeric"
+    if value.__class__ is np.ndarray and value.dtype is _FLOAT64:  # type: ignore[attr-defined]
+        array = value
+    else:
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            return _EMPTY, f"{field}: not numeric"
     if array.shape != shape:
         return array, f"{field}: expected shape {shape}, got {array.shape}"
     return array, None
