@@ -73,3 +73,9 @@ def test_model_validation() -> None:
         DepthNoiseModel(edge_drop=1.5)
     with pytest.raises(InputError, match="depth"):
         DepthNoiseModel().apply(np.zeros(5), np.random.default_rng(0))
+    nan = np.full((6, 8), 0.8, dtype=np.float32)
+    nan[2, 3] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        DepthNoiseModel().apply(nan, np.random.default_rng(0))
+    with pytest.raises(InputError, match="NaN"):
+        DepthNoiseModel().masks(nan)

@@ -101,7 +101,8 @@ class DepthNoiseModel:
         edge = np.empty(z.shape, dtype=np.bool_)
         thin = np.empty(z.shape, dtype=np.bool_)
         other = np.empty(z.shape, dtype=np.float32)
-        _classify(z, *self._thresholds(), np.empty_like(z), valid, edge, thin, other)
+        if not _classify(z, *self._thresholds(), np.empty_like(z), valid, edge, thin, other):
+            raise InputError("depth", "contains NaN or Inf")
         return valid, edge, thin, other
 
     def _thresholds(self) -> tuple[float, float, float, float, int]:
@@ -115,8 +116,6 @@ class DepthNoiseModel:
         z = np.ascontiguousarray(depth, dtype=np.float32)
         if z.ndim != 2:
             raise InputError("depth", f"expected a 2-D image, got shape {z.shape}")
-        if not np.isfinite(z).all():
-            raise InputError("depth", "contains NaN or Inf")
         if not isinstance(rng, np.random.Generator):
             raise InputError("rng", "expected a numpy.random.Generator")
         h, w = z.shape
@@ -126,7 +125,8 @@ class DepthNoiseModel:
         start_u = int(rng.integers(0, uniform.size))
         start_g = int(rng.integers(0, normal.size))
         ws = _Workspace.get(z.shape)
-        _classify(z, *self._thresholds(), ws.zf, ws.valid, ws.edge, ws.thin, ws.other)
+        if not _classify(z, *self._thresholds(), ws.zf, ws.valid, ws.edge, ws.thin, ws.other):
+            raise InputError("depth", "contains NaN or Inf")
         out = np.empty_like(z)
         _perturb(
             z, ws.valid, ws.edge, ws.thin, ws.other, uniform, start_u, normal, start_g,
@@ -145,10 +145,11 @@ def _classify(
     z: NDArray[np.float32], min_range: float, max_range: float, edge_jump: float,
     edge_jump_rel: float, thin_width: int, zf: NDArray[np.float32], valid: NDArray[np.bool_],
     edge: NDArray[np.bool_], thin: NDArray[np.bool_], other: NDArray[np.float32],
-) -> None:
+) -> bool:
     """The masks of :meth:`DepthNoiseModel.masks` into ``valid``, ``edge``, ``thin`` and
     ``other``; ``zf`` is scratch: the depth with invalid pixels at 2 ``max_range`` (very
-    far). Image borders are replicated. Loops run along rows, so that they vectorise."""
+    far). Image borders are replicated. Loops run along rows, so that they vectorise.
+    Returns False if ``z`` holds a NaN or an infinity (the masks are then meaningless)."""
     h, w = z.shape
     lo_r = np.float32(min_range)
     hi_r = np.float32(max_range)
@@ -156,9 +157,11 @@ def _classify(
     jump = np.float32(edge_jump)
     grow = np.float32(1.0 + edge_jump_rel)
     shrink = np.float32(1.0 - edge_jump_rel)
+    bad = 0
     for i in nb.prange(h):
         for j in range(w):
             value = z[i, j]
+            bad += not np.isfinite(value)
             inside = (value >= lo_r) & (value <= hi_r)
             valid[i, j] = inside
             zf[i, j] = value if inside else far
@@ -205,6 +208,7 @@ def _classify(
             other[i, j] = min(largest[j] if near_side else smallest[j], hi_r)
             thin[i, j] = ok & (k > 0) & (max(min(west[j], east[j]), min(north[j], south[j]))
                                          > above)
+    return bad == 0
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
