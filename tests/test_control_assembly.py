@@ -62,3 +62,23 @@ def test_rows_are_the_tasks_rows_on_the_reduced_variable(farming_model, farming_
     np.testing.assert_allclose(out.qdot, base.expand(out.hqp.x, yaw), atol=1e-15)
     np.testing.assert_allclose(out.tcp_twists.ravel(), jac @ out.qdot, atol=1e-12)
     np.testing.assert_allclose(out.tcp_poses[0].position, poses[0].position, atol=1e-15)
+
+
+def test_measured_joint_velocities_give_the_previous_twist(farming_model, farming_description):
+    # With q̇ measured, v_p of Eq. 20 is J(q) q̇: the hand-guiding rows' target is then
+    # (K_M/Ts) J q̇ − h, on the Jacobian of the bindings.
+    ctrl = SharedController(farming_model, farming_description)
+    kin = ctrl.kinematics
+    rng = np.random.default_rng(10)
+    q = kin.nominal_posture + rng.normal(0.0, 0.1, kin.n)
+    qdot = rng.normal(0.0, 0.2, kin.n)
+    wrenches = rng.normal(0.0, 3.0, (2, 6))
+    ctrl.reset(q)
+    out = ctrl.tick(q, qdot=qdot, wrenches=wrenches,
+                    modes=dict.fromkeys(ctrl.arm_names, ArmMode.HAND_GUIDING))
+    assert out.ok
+    levels, _ = ctrl.last_problem
+    kin.update(q)
+    twists = (kin.tcp_jacobian() @ qdot).reshape(2, 6)
+    expected = ctrl.hand_guiding.inertia_rate * twists - wrenches
+    np.testing.assert_allclose(levels[0].eq_target, expected.ravel(), rtol=1e-12, atol=1e-10)

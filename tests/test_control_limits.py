@@ -7,7 +7,6 @@ import numpy as np
 from kinematic_loop import run_loop
 from vendemmia.control import SharedController
 from vendemmia.geometry import matrix_to_quat, rotation_exp
-from vendemmia.hqp import LevelStatus
 from vendemmia.types import ArmMode, EndEffectorTarget
 
 TOL = 1e-9
@@ -51,14 +50,7 @@ def test_limits_hold_for_10000_aggressive_ticks(farming_model, farming_descripti
         }
 
     qs, commands, outs = run_loop(ctrl, q0, 10_000, inputs)
-    # DAQP can fail on a degenerate redundancy level (joints pinned at their limits under a
-    # relaxed interaction level make the held rows dependent); the tick then keeps the
-    # interaction level's solution and says so. It must stay rare, and never reach higher.
-    degraded = [o for o in outs if not o.ok]
-    assert len(degraded) <= 10  # of 10 000
-    for out in degraded:
-        assert out.hqp.report("interaction").status is not LevelStatus.SOLVER_FAILED
-        assert out.reason == "solver failed at level(s) redundancy"
+    assert all(o.ok for o in outs)
     assert (qs >= lim.position_lower - TOL).all()
     assert (qs <= lim.position_upper + TOL).all()
     assert (commands >= lim.velocity_lower - TOL).all()

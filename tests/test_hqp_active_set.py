@@ -107,7 +107,7 @@ def test_a_correct_guess_is_certified_with_the_reference_optimum() -> None:
     guess = solver._guess.copy()
     x_levels, norms2 = np.empty((3, N)), np.empty((3, 2))
     done = certify_equality_cascade(
-        rows, targets, offsets, 1e-9, lo, hi, guess, x_levels, norms2
+        rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2
     )
     assert done == 3
     expected = reference_cascade(levels, lo, hi)
@@ -125,16 +125,38 @@ def test_a_wrong_guess_is_corrected_or_left_to_the_qp() -> None:
     # Nothing active: every free variable beyond its bound gets fixed there, level by level.
     guess = np.full((3, N), FREE, dtype=np.int8)
     done = certify_equality_cascade(
-        rows, targets, offsets, 1e-9, lo, hi, guess, x_levels, norms2
+        rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2
     )
     for k in range(done):  # whatever was certified is the optimum
         assert abs(0.5 * norms2[k, 0] - expected[k]) <= REL_TOL * expected[k] + ABS_TOL
     assert (guess != FREE).any()
-    # Every variable fixed at the wrong bound: more than the corrections allowed.
-    wrong = np.where(rng.random((3, N)) < 0.5, AT_LOWER, AT_UPPER).astype(np.int8)
-    assert certify_equality_cascade(
-        rows, targets, offsets, 1e-9, lo, hi, wrong, x_levels, norms2
-    ) < 3
+
+
+def test_a_bound_released_by_the_optimum_is_freed() -> None:
+    # One feasible level of three rows on six variables, with targets large against the
+    # rows: only the Tikhonov term ε‖x‖² decides where x_0 goes. A guess that keeps x_0 at
+    # its lower bound has a bound multiplier of the size of ε, far below the size of the
+    # targets: the check must still see its sign, free x_0 and find the minimum-norm
+    # optimum, as DAQP does.
+    rng = np.random.default_rng(0)
+    n = 6
+    A = rng.standard_normal((3, n))
+    levels = [{"A": A, "b": 1e4 * rng.standard_normal(3), "C": None, "l": None, "u": None}]
+    lo, hi = -1e6 * np.ones(n), 1e6 * np.ones(n)
+    lo[0] = -1.0
+    fresh = HierarchicalSolver(n).solve([Level("L0", eq_matrix=A, eq_target=levels[0]["b"])],
+                                        lo, hi)
+    assert fresh.x[0] > 100.0  # the optimum has x_0 well inside its range
+    rows, targets, offsets = _stack(levels)
+    guess = np.zeros((1, n), dtype=np.int8)
+    guess[0, 0] = AT_LOWER
+    x_levels, norms2 = np.empty((1, n)), np.empty((1, 2))
+    done = certify_equality_cascade(
+        rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2
+    )
+    assert done == 1
+    assert guess[0, 0] == FREE
+    np.testing.assert_allclose(x_levels[0], fresh.x, rtol=1e-6)
 
 
 def test_a_guess_on_an_infinite_bound_gives_up() -> None:
@@ -146,7 +168,7 @@ def test_a_guess_on_an_infinite_bound_gives_up() -> None:
     guess[0, 0] = AT_UPPER
     x_levels, norms2 = np.empty((3, N)), np.empty((3, 2))
     assert certify_equality_cascade(
-        rows, targets, offsets, 1e-9, lo, hi, guess, x_levels, norms2
+        rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2
     ) == 0
 
 
@@ -165,7 +187,7 @@ def test_dependent_held_rows_are_dropped_and_still_hold() -> None:
     guess = np.zeros((3, n), dtype=np.int8)
     x_levels, norms2 = np.empty((3, n)), np.empty((3, 2))
     assert certify_equality_cascade(
-        rows, targets, offsets, 1e-9, lo, hi, guess, x_levels, norms2
+        rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2
     ) == 3
     expected = reference_cascade(levels, lo, hi)
     assert np.allclose(_values(levels, x_levels[2]), expected, rtol=REL_TOL, atol=ABS_TOL)

@@ -252,9 +252,9 @@ def assemble_and_check(
     limits: FloatArray, nominal: FloatArray, bounded: np.ndarray, posture_rows: np.ndarray,
     scalars: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
     q_rows: FloatArray, rows: FloatArray, row_targets: FloatArray, box: FloatArray,
-    poses: FloatArray, offsets: np.ndarray, guess: np.ndarray, x_levels: FloatArray,
-    norms2: FloatArray, box_lower: FloatArray, box_upper: FloatArray, regularization: float,
-    qdot_command: FloatArray, twists: FloatArray,
+    poses: FloatArray, offsets: np.ndarray, box_lower: FloatArray, box_upper: FloatArray,
+    regularization: float, hold_tolerance: float, guess: np.ndarray, x_levels: FloatArray,
+    norms2: FloatArray, qdot_command: FloatArray, twists: FloatArray,
 ) -> tuple[int, int]:
     """The whole compiled tick: :func:`assemble_hierarchy`, then the solver's active-set
     check (:func:`vendemmia.hqp.active_set.clamp_and_certify`, on the solver's buffers from
@@ -277,7 +277,7 @@ def assemble_and_check(
     n_u = kept.shape[0]
     done = clamp_and_certify(
         box[0, :n_u], box[1, :n_u], box_lower, box_upper, rows[:m], row_targets[:m], offsets,
-        regularization, guess, x_levels, norms2,
+        regularization, hold_tolerance, guess, x_levels, norms2,
     )
     if done == offsets.shape[0] - 1:
         command_from_solution(x_levels[done - 1], q, base, kept, jacobian, qdot_command,

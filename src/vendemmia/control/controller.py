@@ -70,11 +70,18 @@ _FLOAT64 = np.dtype(np.float64)
 def _reading(field: str, value: object, shape: tuple[int, ...]) -> tuple[FloatArray, str | None]:
     """The reading as a float64 array, and why it cannot be used (None if it has ``shape``;
     finiteness is checked by the compiled assembly, in the same pass as the rows)."""
-    if value.__class__ is np.ndarray and value.dtype is _FLOAT64:  # type: ignore[attr-defined]
+    if (
+        value.__class__ is np.ndarray
+        and value.dtype is _FLOAT64  # type: ignore[attr-defined]
+        and value.flags.c_contiguous  # type: ignore[attr-defined]
+        and value.flags.writeable  # type: ignore[attr-defined]
+    ):
         array = value
     else:
+        # A copy, C-contiguous and writeable: the compiled tick has one version, for that
+        # kind of array (any other would be compiled, seconds, inside the tick).
         try:
-            array = np.asarray(value, dtype=np.float64)
+            array = np.array(value, dtype=np.float64, order="C")
         except (TypeError, ValueError):
             return _EMPTY, f"{field}: not numeric"
     if array.shape != shape:
@@ -162,8 +169,17 @@ class SharedController:
     def _warm_up(self) -> None:
         """Run two ticks at the nominal posture and forget them: the compiled kernels load
         (or compile, the first time on a machine) here rather than in the first real tick."""
-        self.tick(self.kinematics.nominal_posture)
-        self.tick(self.kinematics.nominal_posture)
+        nominal = self.kinematics.nominal_posture
+        self.tick(nominal)
+        self.tick(nominal)
+        # And the path of a tick the check leaves to the DAQP cascade.
+        m = int(self._offsets[2])
+        result = self.solver.solve_stacked(
+            self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
+            self._lower_u, self._upper_u, check=False,
+        )
+        command_from_solution(result.x, nominal, self._base, self._kept, self._jacobian,
+                              np.empty(self.n), np.empty_like(self._previous_twists))
         self.solver.reset()
         self._initialised = False
         self._solved = False
@@ -277,6 +293,10 @@ class SharedController:
             wrench_array, problem = _reading("wrenches", wrenches, (n_arms, 6))
         if problem is None and gaze_target is not None:
             gaze_array, problem = _reading("gaze_target", gaze_target, (3,))
+        if problem is None and gaze_target is not None and self._head_site < 0:
+            # No camera to point: the compiled pass never sees the point, check it here.
+            if not np.isfinite(gaze_array).all():
+                problem = "gaze_target: contains NaN or Inf"
         if problem is not None:
             if strict:
                 field, _, message = problem.partition(": ")
@@ -335,6 +355,7 @@ class SharedController:
         )
         elapsed = perf_counter() - start
         if m < 0:
+            self._solved = False  # the rows were overwritten: no last problem to show
             field = BAD_READING_FIELDS[m]
             if field == "hierarchy":
                 return self._reject("hierarchy: a task row is not finite", modes)

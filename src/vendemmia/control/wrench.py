@@ -108,8 +108,7 @@ class WrenchProcessor:
         """h about the sensor origin, world frame, tool weight and bias removed."""
         out = np.empty(6)
         _wrench_into(
-            np.asarray(force, dtype=np.float64), np.asarray(torque, dtype=np.float64),
-            np.asarray(rotation, dtype=np.float64), _ZERO3, _ZERO3,
+            _plain(force), _plain(torque), _plain(rotation), _ZERO3, _ZERO3,
             self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias, _ZERO3, _ZERO3,
             out, 1.0,
         )
@@ -168,17 +167,32 @@ class WrenchProcessor:
             sensor_position, tcp_position: world positions (m) of the sensor and the TCP.
         """
         first = self._filtered is None
-        if first:
-            self._filtered = np.empty(6)
+        filtered = np.empty(6) if first else self._filtered
         _wrench_into(
-            force, torque, rotation, sensor_position, tcp_position, self.tool.mass * GRAVITY,
-            self.tool.center_of_mass, self._bias, self._payload_force,
-            self._payload_moment_arm, self._filtered, 1.0 if first else self._alpha,
+            _plain(force), _plain(torque), _plain(rotation), _plain(sensor_position),
+            _plain(tcp_position), self.tool.mass * GRAVITY, self.tool.center_of_mass,
+            self._bias, self._payload_force, self._payload_moment_arm, filtered,
+            1.0 if first else self._alpha,
         )
-        return self._filtered.copy()
+        self._filtered = filtered
+        return filtered.copy()
 
 
 _ZERO3 = np.zeros(3)
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _plain(value: ArrayLike) -> FloatArray:
+    """``value`` as a C-contiguous, writeable float64 array: the one kind the compiled kernel
+    has a version for (any other would be compiled on first use, for seconds)."""
+    if (
+        value.__class__ is np.ndarray
+        and value.dtype is _FLOAT64  # type: ignore[union-attr]
+        and value.flags.c_contiguous  # type: ignore[union-attr]
+        and value.flags.writeable  # type: ignore[union-attr]
+    ):
+        return value  # type: ignore[return-value]
+    return np.array(value, dtype=np.float64, order="C")
 
 
 @nb.njit(cache=True, nogil=True)

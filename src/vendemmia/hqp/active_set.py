@@ -27,7 +27,8 @@ DAQP instead. The holds here
 are exact equalities where the DAQP cascade keeps held rows within a band of ``±δ``: the two
 agree to that tolerance.
 
-Compiled with Numba; the arrays are plain float64/int8 buffers preallocated by the caller.
+Compiled with Numba; the inputs and outputs are plain float64/int8 arrays owned by the caller
+(the solver), the scratch arrays are allocated per call.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from vendemmia.validation import FloatArray
 __all__ = [
     "AT_LOWER",
     "AT_UPPER",
+    "DAQP_INF",
     "FREE",
     "MIN_RELATIVE_EPS",
     "certify_equality_cascade",
@@ -57,15 +59,18 @@ MIN_RELATIVE_EPS = 3e-11
 # A Cholesky pivot below this fraction of the largest one means a system too ill-conditioned
 # to certify (condition number beyond ~1e12): leave that level to DAQP.
 _PIVOT_RATIO = 1e-6
-_DAQP_INF = 1e30  # bounds at or beyond ±1e30 are absent (DAQP's convention)
+#: Bounds at or beyond ±1e30 are absent (DAQP's convention).
+DAQP_INF = 1e30
 # Reassociation lets the compiler vectorise the small dot products; no-NaN/no-Inf
 # assumptions are left out, since the checks below rely on NaN comparing False.
 _FAST = {"reassoc", "contract", "nsz"}
 # A held row whose Schur pivot keeps less than this fraction of its squared norm depends on
-# the rows before it. Any held row may drift by at most _HOLD_TOL times its norm (times the
-# size of x, at least 1): the DAQP cascade's band.
+# the rows before it. (Any held row may drift by at most the hold tolerance δ times its norm,
+# times the size of x, at least 1: the DAQP cascade's band.)
 _DEPENDENT = 1e-10
-_HOLD_TOL = 1e-9
+# Below this fraction a held row counts as nearly dependent: its multiplier is unreliable,
+# so a level whose check hinges on one's sign is left to DAQP.
+_NEARLY_DEPENDENT = 1e-8
 # Outcomes of one level's check, and how many corrected guesses a level may try.
 _OK = 0
 _CORRECTED = 1
@@ -119,14 +124,16 @@ def _cholesky(a: np.ndarray, size: int) -> bool:
 def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
     """Cholesky factor of a positive semidefinite ``a[:size, :size]`` (lower triangle, in
     place) that drops the rows linearly dependent on the ones before: such a row gets a unit
-    pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped."""
-    count = 0
+    pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped or
+    nearly dependent (kept, but their multipliers are then unreliable)."""
+    nearly = 0
     for j in range(size):
         original = a[j, j]
         d = _pivot(a, j)
         dropped[j] = not d > _DEPENDENT * original
+        if not d > _NEARLY_DEPENDENT * original:
+            nearly += 1
         if dropped[j]:
-            count += 1
             for k in range(j):
                 a[j, k] = 0.0
             a[j, j] = 1.0
@@ -134,7 +141,7 @@ def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
                 a[i, j] = 0.0
             continue
         _eliminate(a, j, size, d)
-    return count
+    return nearly
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
@@ -164,6 +171,7 @@ def _level(
     targets: np.ndarray,
     offsets: np.ndarray,
     regularization: float,
+    hold_tolerance: float,
     lower: np.ndarray,
     upper: np.ndarray,
     guess: np.ndarray,
@@ -328,13 +336,12 @@ def _level(
             for j in range(n):
                 drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
                 norm2 += rows[r, j] * rows[r, j]
-            if abs(drift) > _HOLD_TOL * reach * np.sqrt(norm2):
+            if abs(drift) > hold_tolerance * reach * np.sqrt(norm2):
                 return _GIVE_UP
     # Residual at the solution, then dual feasibility of the fixed variables:
     # r_j = (Aᵀ(A x − b))_j + ε x_j + (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound.
     res2 = 0.0
     value2 = 0.0
-    scale = 0.0
     for r in range(start, stop):
         s = 0.0
         for j in range(n):
@@ -343,19 +350,21 @@ def _level(
         s -= targets[r]
         residual[r - start] = s
         res2 += s * s
-        scale = max(scale, abs(targets[r]))
     for j in range(n):
         state = guess[level, j]
         if state == FREE or lower[j] == upper[j]:
             continue
         s = eps * x[j]
-        column = 0.0
+        magnitude = abs(s)  # the size of the terms summed: the tolerance is relative to it
         for r in range(start, stop):
-            s += rows[r, j] * residual[r - start]
-            column = max(column, abs(rows[r, j]))
+            term = rows[r, j] * residual[r - start]
+            s += term
+            magnitude += abs(term)
         for r in range(p):
-            s += rows[r, j] * lam[r]
-        tol = _DUAL_TOL * (1.0 + column * scale)
+            term = rows[r, j] * lam[r]
+            s += term
+            magnitude += abs(term)
+        tol = _DUAL_TOL * magnitude
         if (state == AT_UPPER and s > tol) or (state == AT_LOWER and s < -tol):
             if degenerate:
                 # With dependent held rows λ is not unique and this λ proves nothing.
@@ -376,6 +385,7 @@ def certify_equality_cascade(
     targets: np.ndarray,
     offsets: np.ndarray,
     regularization: float,
+    hold_tolerance: float,
     lower: np.ndarray,
     upper: np.ndarray,
     guess: np.ndarray,
@@ -391,6 +401,8 @@ def certify_equality_cascade(
         offsets: level boundaries, shape (h + 1,), offsets[0] = 0, offsets[h] = m.
         regularization: ε; a level gets ε_i = max(ε, 3e-11 ‖A_i‖²_F / n), as in the DAQP
             cascade (see :mod:`vendemmia.hqp.solver`).
+        hold_tolerance: δ, how far a held (normalised) row may move, relative to the size
+            of x (at least 1).
         lower, upper: the box (finite where a variable is guessed at that bound).
         guess: per level the guessed state of every variable, shape (h, n): FREE, AT_LOWER
             or AT_UPPER.
@@ -419,7 +431,8 @@ def certify_equality_cascade(
     for level in range(levels):
         for _ in range(_ATTEMPTS):
             outcome = _level(
-                level, rows, targets, offsets, regularization, lower, upper, guess, x_levels,
+                level, rows, targets, offsets, regularization, hold_tolerance, lower, upper,
+                guess, x_levels,
                 norms2, free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held,
             )
             if outcome != _CORRECTED:
@@ -440,8 +453,8 @@ def clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
         lo = lower[j]
         hi = upper[j]
         ok &= lo <= hi  # False for NaN
-        lo = max(lo, -_DAQP_INF)  # only ever raised: lower = +inf stays +inf
-        hi = min(hi, _DAQP_INF)
+        lo = max(lo, -DAQP_INF)  # only ever raised: lower = +inf stays +inf
+        hi = min(hi, DAQP_INF)
         ok &= lo <= hi
         out_lower[j] = lo
         out_upper[j] = hi
@@ -452,12 +465,13 @@ def clamp_box(lower: FloatArray, upper: FloatArray, out_lower: FloatArray,
 def clamp_and_certify(
     lower: FloatArray, upper: FloatArray, box_lower: FloatArray, box_upper: FloatArray,
     rows: FloatArray, targets: FloatArray, offsets: np.ndarray, regularization: float,
-    guess: np.ndarray, x_levels: FloatArray, norms2: FloatArray,
+    hold_tolerance: float, guess: np.ndarray, x_levels: FloatArray, norms2: FloatArray,
 ) -> int:
     """:func:`clamp_box` then :func:`certify_equality_cascade` in one call: −1 for a bad
     box, else the number of levels certified."""
     if not clamp_box(lower, upper, box_lower, box_upper):
         return -1
     return certify_equality_cascade(
-        rows, targets, offsets, regularization, box_lower, box_upper, guess, x_levels, norms2
+        rows, targets, offsets, regularization, hold_tolerance, box_lower, box_upper, guess,
+        x_levels, norms2,
     )

@@ -61,6 +61,7 @@ from vendemmia.errors import InputError
 from vendemmia.hqp.active_set import (
     AT_LOWER,
     AT_UPPER,
+    DAQP_INF,
     FREE,
     MIN_RELATIVE_EPS,
     clamp_and_certify,
@@ -75,7 +76,6 @@ __all__ = ["CheckBuffers", "HierarchicalSolver"]
 _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
-_DAQP_INF = 1e30  # DAQP takes bounds at or beyond ±1e30 as absent
 _FLOAT64 = np.dtype(np.float64)
 # 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
 _TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
@@ -92,29 +92,33 @@ _CALM_SOLVES = 50
 # raises it to 3e-6 times the largest curvature anyway.
 _EPS_PROX = 1e-6
 _STRONG_EPS_PROX = 1e-3  # the last resort
-_MIN_RELATIVE_EPS = MIN_RELATIVE_EPS  # Tikhonov weight relative to the mean curvature, at least
 
 
 def _is_vector(value: object, n: int) -> bool:
-    """A float64 (n,) array already (the hot path skips the conversion)."""
+    """A C-contiguous, writeable float64 (n,) array already: the kind the compiled check has
+    a version for (the hot path skips the conversion)."""
     return (
         type(value) is np.ndarray
         and value.dtype is _FLOAT64  # type: ignore[union-attr]
         and value.shape == (n,)  # type: ignore[union-attr]
+        and value.flags.c_contiguous  # type: ignore[union-attr]
+        and value.flags.writeable  # type: ignore[union-attr]
     )
 
 
 class CheckBuffers(NamedTuple):
     """The solver's arrays for the active-set check (see :meth:`HierarchicalSolver.
-    check_buffers`): the guesses and solutions per level, the level norms, the clamped box
-    and the Tikhonov weight ε."""
+    check_buffers`), in the order of :func:`~vendemmia.hqp.active_set.clamp_and_certify`'s
+    arguments after the rows: the clamped box, the Tikhonov weight ε, the hold tolerance δ,
+    the guesses and solutions per level and the level norms."""
 
-    guess: np.ndarray
-    x_levels: FloatArray
-    norms2: FloatArray
     box_lower: FloatArray
     box_upper: FloatArray
     regularization: float
+    hold_tolerance: float
+    guess: np.ndarray
+    x_levels: FloatArray
+    norms2: FloatArray
 
 
 class _Workspace:
@@ -340,10 +344,10 @@ class HierarchicalSolver:
                 be = level.eq_target
                 aug[n : n + m_e, :n] = Ae
                 np.negative(be, out=aug[n : n + m_e, n])
-                # ε, but at least _MIN_RELATIVE_EPS times the mean curvature ‖A‖²_F / n: with
+                # ε, but at least MIN_RELATIVE_EPS times the mean curvature ‖A‖²_F / n: with
                 # large rows (a Jacobian times a gain of 1e4, say) an absolute ε would sink
                 # below the rounding of AᵀA and leave H numerically singular.
-                eps = max(self.regularization, _MIN_RELATIVE_EPS * float(np.vdot(Ae, Ae)) / n)
+                eps = max(self.regularization, MIN_RELATIVE_EPS * float(np.vdot(Ae, Ae)) / n)
                 if eps != ws.eps:
                     ws.diagonal[:] = math.sqrt(eps)
                     ws.eps = eps
@@ -592,7 +596,8 @@ class HierarchicalSolver:
         start = perf_counter()
         done = clamp_and_certify(
             box_lo, box_hi, buffers.box_lower, buffers.box_upper, rows, targets, offsets,
-            self.regularization, buffers.guess, buffers.x_levels, buffers.norms2,
+            self.regularization, self.hold_tolerance, buffers.guess, buffers.x_levels,
+            buffers.norms2,
         )
         elapsed = (perf_counter() - start) / h
         if done < 0:
@@ -620,8 +625,9 @@ class HierarchicalSolver:
         if self._x_levels.shape[0] != h:
             self._x_levels = np.empty((h, n))
             self._norms2 = np.empty((h, 2))
-        self._check = CheckBuffers(self._guess, self._x_levels, self._norms2, self._bl[:n],
-                                   self._bu[:n], self.regularization)
+        self._check = CheckBuffers(self._bl[:n], self._bu[:n], self.regularization,
+                                   self.hold_tolerance, self._guess, self._x_levels,
+                                   self._norms2)
         return self._check
 
     def certified_result(self, names: Sequence[str], solve_time_s: float) -> HqpResult:
@@ -750,6 +756,8 @@ class HierarchicalSolver:
             raise InputError(field, f"expected numbers, got {type(value).__name__}") from exc
         if box.shape != (self.n,):
             raise InputError(field, f"expected shape ({self.n},), got {box.shape}")
+        if not (box.flags.c_contiguous and box.flags.writeable):
+            box = box.copy()  # the kind of array the compiled check has a version for
         return box
 
     @staticmethod
@@ -763,10 +771,10 @@ class HierarchicalSolver:
         if crossed.size:
             j = int(crossed[0])
             raise InputError("lower", f"exceeds upper at index {j}: {lo[j]!r} > {hi[j]!r}")
-        if (lo >= _DAQP_INF).any():
-            j = int(np.flatnonzero(lo >= _DAQP_INF)[0])
+        if (lo >= DAQP_INF).any():
+            j = int(np.flatnonzero(lo >= DAQP_INF)[0])
             raise InputError("lower", f"is +inf (or beyond 1e30) at index {j}")
-        j = int(np.flatnonzero(hi <= -_DAQP_INF)[0])
+        j = int(np.flatnonzero(hi <= -DAQP_INF)[0])
         raise InputError("upper", f"is -inf (or beyond -1e30) at index {j}")
 
 

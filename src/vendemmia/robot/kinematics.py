@@ -149,9 +149,9 @@ class Kinematics:
         self.jacobian_sites = np.array([*self._tcp_sites, *head], dtype=np.int64)
         """The TCP sites, then the head camera's if any: the rows of :attr:`jacobians`."""
         self.jacobians = np.zeros((6 * len(self.jacobian_sites), model.nv))
-        """Buffer of the site Jacobians over all dofs (see :meth:`full_jacobians`)."""
+        """Buffer of the site Jacobians over all dofs, rows [linear; angular] per site of
+        :attr:`jacobian_sites`, written by the compiled tick (robot.compiled_kinematics)."""
         self._jac_full = self.jacobians[: 6 * arms]
-        self._jac_head = self.jacobians[6 * arms :]
         self._jac_site = np.zeros((6, model.nv))
         # Views made once: MjData's attributes and slices build new array objects per access.
         self._jac_views = [
@@ -159,9 +159,7 @@ class Kinematics:
             for k, sid in enumerate(self._tcp_sites)
         ]
         self._jac_site_views = (self._jac_site[:3], self._jac_site[3:])
-        self._jac_head_views = (self._jac_head[:3], self._jac_head[3:])
-        self._qpos = self.data.qpos
-        self.qpos = self._qpos
+        self.qpos = self.data.qpos
         """The private MjData's ``qpos`` (the compiled tick writes q into it)."""
         self.model_address = int(model._address)
         """Address of the MjModel, for compiled code (robot.compiled_kinematics)."""
@@ -188,7 +186,7 @@ class Kinematics:
 
     def update_unchecked(self, q: FloatArray) -> None:
         """As :meth:`update`, for a ``q`` already known to be a finite float64 (n,) array."""
-        self._qpos[self._qpos_slot] = q
+        self.qpos[self._qpos_slot] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
 
@@ -211,20 +209,12 @@ class Kinematics:
         out[:] = full[:, self.dof_index]
         return out
 
-    def full_jacobians(self, head: bool = False) -> tuple[FloatArray, FloatArray]:
-        """The TCP Jacobians (6·arms × nv) and, with ``head``, the head camera site's (6 × nv)
-        over all of the model's dofs, at the last :meth:`update`. The arrays are buffers
-        reused by the next call; columns follow the model's dofs (see :attr:`dof_index`)."""
+    def tcp_jacobian(self, out: FloatArray | None = None) -> FloatArray:
+        """The stacked end-effector Jacobian of Eq. 1–2: (6·arms)×n, rows arm by arm."""
+        full = self._jac_full
         model, data = self.model, self.data
         for linear, angular, sid in self._jac_views:
             mujoco.mj_jacSite(model, data, linear, angular, sid)
-        if head and self.head_camera_site_id is not None:
-            mujoco.mj_jacSite(model, data, *self._jac_head_views, self.head_camera_site_id)
-        return self._jac_full, self._jac_head
-
-    def tcp_jacobian(self, out: FloatArray | None = None) -> FloatArray:
-        """The stacked end-effector Jacobian of Eq. 1–2: (6·arms)×n, rows arm by arm."""
-        full, _ = self.full_jacobians()
         if out is None:
             return full[:, self.dof_index]
         out[:] = full[:, self.dof_index]

@@ -95,8 +95,11 @@ class DepthNoiseModel:
         ``thin_width_px`` pixels on *both* sides (left and right, or up and down) the scene is
         farther by more than the threshold. Depths are metric z (m); the last array holds,
         on edge pixels, the depth (m, at most ``max_range``) on the other side of the jump.
+
+        Raises:
+            InputError: ``depth`` is not a 2-D image or holds NaN or an infinity.
         """
-        z = np.ascontiguousarray(depth, dtype=np.float32)
+        z = _plain_image(depth)
         valid = np.empty(z.shape, dtype=np.bool_)
         edge = np.empty(z.shape, dtype=np.bool_)
         thin = np.empty(z.shape, dtype=np.bool_)
@@ -113,9 +116,7 @@ class DepthNoiseModel:
         self, depth: NDArray[np.floating], rng: np.random.Generator
     ) -> NDArray[np.float32]:
         """Noisy float32 depth (m) from clean metric z-depth ``depth`` (H, W), 0 = invalid."""
-        z = np.ascontiguousarray(depth, dtype=np.float32)
-        if z.ndim != 2:
-            raise InputError("depth", f"expected a 2-D image, got shape {z.shape}")
+        z = _plain_image(depth)
         if not isinstance(rng, np.random.Generator):
             raise InputError("rng", "expected a numpy.random.Generator")
         h, w = z.shape
@@ -138,6 +139,15 @@ class DepthNoiseModel:
         if n_drop:
             out.ravel()[rng.integers(0, h * w, n_drop)] = 0.0
         return out
+
+
+def _plain_image(depth: NDArray[np.floating]) -> NDArray[np.float32]:
+    """A 2-D, C-contiguous, writeable float32 image (the kind the compiled passes have one
+    version for)."""
+    z = np.ascontiguousarray(depth, dtype=np.float32)
+    if z.ndim != 2:
+        raise InputError("depth", f"expected a 2-D image, got shape {z.shape}")
+    return z if z.flags.writeable else z.copy()
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
