@@ -136,16 +136,17 @@ class SharedController:
         self.solver = HierarchicalSolver(n_u)
         self._posture_rows_with_gaze = np.flatnonzero(~self._head_only_joints()).astype(np.int64)
         self._head_site = -1 if kin.head_camera_site_id is None else kin.head_camera_site_id
-        # Constant inputs of the compiled assembly (see control.assembly).
-        g = cfg.gains
+        # Constant inputs of the compiled assembly (see control.assembly), read once from the
+        # task objects: change the gains through ControllerConfig, not on the tasks.
         adm = self.admittance
+        g = adm.gains
         self._gain_rows = np.array([g.mass, adm.inertia_rate, g.damping, g.stiffness,
                                     adm.row_scale])
         lim = kin.limits
         self._limit_rows = np.array([lim.position_lower, lim.position_upper,
                                      lim.velocity_lower, lim.velocity_upper,
                                      self.joint_limits.gain])
-        self._scalars = np.array([cfg.posture_gain, cfg.gaze_gain, cfg.gaze_weight])
+        self._scalars = np.array([self.posture.gain, self.gaze.gain, cfg.gaze_weight])
         # Buffers the assembly writes into.
         self._jacobian = np.zeros((6 * arms, n))
         self._q_rows = np.zeros((2 + n, n))
