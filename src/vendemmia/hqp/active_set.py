@@ -20,12 +20,12 @@ the cascade (its cost is strictly convex), exactly when
 which are the KKT conditions of the level's QP. A level that passes needs no QP solve. When
 a condition fails the guess is corrected where it failed (a free variable beyond a bound is
 fixed at it, a fixed variable pulled away from its bound is freed) and the level is checked
-again, up to ``_ATTEMPTS`` times: a joint reaching or leaving a limit between two ticks
+again, ``_ATTEMPTS`` checks in all: a joint reaching or leaving a limit between two ticks
 costs one more check, not a QP. The first level that still fails (or whose system is
-singular or badly conditioned) stops the check, and the caller solves the hierarchy with
-DAQP instead. The holds here
-are exact equalities where the DAQP cascade keeps held rows within a band of ``±δ``: the two
-agree to that tolerance.
+singular or badly conditioned, or whose multipliers are not unique) stops the check, and
+the caller solves the hierarchy with DAQP instead. The holds here are exact equalities
+(within the hold tolerance δ) where the DAQP cascade keeps held rows within a band of
+``±δ``: the two agree to that tolerance.
 
 Compiled with Numba; the inputs and outputs are plain float64/int8 arrays owned by the caller
 (the solver), the scratch arrays are allocated per call.
