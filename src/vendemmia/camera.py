@@ -153,7 +153,8 @@ class RgbdFrame:
             raise InputError("depth", f"expected shape ({h}, {w}), got {depth.shape}")
         if depth.dtype != np.float32:
             depth = depth.astype(np.float32)
-        if not np.isfinite(depth).all() or (depth < 0).any():
+        # Two reductions instead of two masks: a NaN fails the first test, +Inf the second.
+        if depth.size and not (depth.min() >= 0.0 and depth.max() < np.inf):
             raise InputError("depth", "must be finite and >= 0 (0 = invalid)")
         pose = as_array("camera_to_world", self.camera_to_world, (4, 4))
         rotation = pose[:3, :3]

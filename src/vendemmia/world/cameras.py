@@ -11,11 +11,10 @@ was imported before this module.
 Depth: MuJoCo's non-linear depth buffer is converted to metric z-depth (distance along the
 optical axis). Background (the sky box and the far plane) becomes 0 (invalid).
 
-Sky: with ``sky=(top, bottom)`` colours the RGB-D renders leave MuJoCo's sky box out (on the
-software rasteriser it costs ≈ 5 ms per 640×480 frame: a cube-mapped full-screen pass under the
-scene) and paint the background pixels afterwards with the same vertical gradient,
-``bottom + (top − bottom) · (0.5 + 0.45 sin e)``, e the elevation of the pixel's ray (fitted to
-MuJoCo's ``gradient`` sky box: within 2 of 255 grey levels, 0.5 on average); ≈ 0.5 ms.
+Background: with ``sky=(top, bottom)`` colours the RGB-D renders leave MuJoCo's sky box out,
+and with ``ground="name"`` its textured ground plane too; both are painted per pixel after
+rasterisation (:mod:`vendemmia.world.background`), which on the software rasteriser saves
+≈ 5 ms and ≈ 4 ms of a 640×480 frame. Segmentation renders draw the ground as usual.
 """
 
 from __future__ import annotations
@@ -25,7 +24,6 @@ from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,9 +31,15 @@ from numpy.typing import ArrayLike, NDArray
 from vendemmia.camera import CameraIntrinsics
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.validation import FloatArray
+from vendemmia.world.background import PaintedGround, SkyGradient, finish_rgbd_into
 
 # MuJoCo cameras look along their −z with y up; the optical frame looks along +z with y down.
 MJ_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
+
+# Placeholders of the compiled pass's arguments when there is no sky or ground to paint.
+_NO_COLOUR = np.zeros(3)
+_NO_AXES = np.eye(3)
+_NO_TEXTURE = np.zeros((1, 1, 3), dtype=np.uint8)
 
 
 def _gl_context_class() -> type:
@@ -66,21 +70,6 @@ class _Target:
     rect: mujoco.MjrRect
     rgb: NDArray[np.uint8]
     depth: NDArray[np.float32]
-    scratch: NDArray[np.float32]
-    background: NDArray[np.bool_]
-
-
-@dataclass(frozen=True)
-class _Rays:
-    """A camera's unit rays in its optical frame through a coarse grid of image points (the
-    sample points of a bilinear up-sampling to the full image): x, y, z, each (h, w)."""
-
-    x: NDArray[np.float64]
-    y: NDArray[np.float64]
-    z: NDArray[np.float64]
-
-
-SKY_GRID_PX = 8  # the sky's colour is computed every 8 pixels and interpolated (error < 0.5)
 
 
 class CameraRenderer:
@@ -88,17 +77,15 @@ class CameraRenderer:
 
     def __init__(self, model: mujoco.MjModel, max_geom: int = 4000,
                  hidden_groups: tuple[int, ...] = (1,),
-                 sky: tuple[ArrayLike, ArrayLike] | None = None) -> None:
+                 sky: tuple[ArrayLike, ArrayLike] | None = None,
+                 ground: str | None = None) -> None:
         """``sky``: (top, bottom) RGB in [0, 1] of the model's gradient sky box, to paint the
-        sky instead of rendering it (see the module docstring); None renders the sky box."""
+        sky instead of rendering it; ``ground``: the name of a textured plane geom to paint
+        instead of rendering it (see the module docstring). None renders them."""
         self._model = model
         self._hidden = tuple(hidden_groups)
-        self._sky: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        if sky is not None:  # colour (0–255) = base + slope · sin(e)
-            top = 255.0 * np.clip(np.asarray(sky[0], dtype=np.float64), 0.0, 1.0)
-            bottom = 255.0 * np.clip(np.asarray(sky[1], dtype=np.float64), 0.0, 1.0)
-            self._sky = (0.5 * (top + bottom), 0.45 * (top - bottom))
-        self._rays: dict[tuple[int, int, int], _Rays] = {}
+        self._sky = None if sky is None else SkyGradient.from_colors(sky[0], sky[1])
+        self._ground = None if ground is None else PaintedGround.from_model(model, ground)
         self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
@@ -135,8 +122,6 @@ class CameraRenderer:
             rect=mujoco.MjrRect(0, 0, width, height),
             rgb=np.empty((height, width, 3), dtype=np.uint8),
             depth=np.empty((height, width), dtype=np.float32),
-            scratch=np.empty((height, width), dtype=np.float32),
-            background=np.empty((height, width), dtype=bool),
         )
         self._targets[key] = target
         return target
@@ -195,10 +180,26 @@ class CameraRenderer:
             for g in groups:
                 option.geomgroup[g] = 1
         option.sitegroup[:] = 0
-        mujoco.mjv_updateScene(
-            self._model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
-            self._scene,
-        )
+        ground = None if segmentation else self._ground
+        if ground is None:
+            mujoco.mjv_updateScene(
+                self._model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                self._scene,
+            )
+        else:  # a geom without material and of zero alpha is left out of the scene
+            model = self._model
+            material = int(model.geom_matid[ground.geom])
+            alpha = float(model.geom_rgba[ground.geom, 3])
+            model.geom_matid[ground.geom] = -1
+            model.geom_rgba[ground.geom, 3] = 0.0
+            try:
+                mujoco.mjv_updateScene(
+                    model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                    self._scene,
+                )
+            finally:
+                model.geom_matid[ground.geom] = material
+                model.geom_rgba[ground.geom, 3] = alpha
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
@@ -215,57 +216,29 @@ class CameraRenderer:
         self._update(data, cam, None, segmentation=False)
         mujoco.mjr_render(target.rect, self._scene, target.context)
         mujoco.mjr_readPixels(target.rgb, target.depth, target.rect, target.context)
-        rgb = np.flipud(target.rgb).copy()
-        d = np.flipud(target.depth)
+        k = CameraIntrinsics.from_fovy(width, height, float(self._model.cam_fovy[cam]))
+        rotation = data.cam_xmat[cam].reshape(3, 3) @ MJ_TO_OPTICAL  # optical frame → world
+        sky, ground = self._sky, self._ground
+        light = _NO_COLOUR if ground is None else ground.light(rotation[:, 2])
+        rgb = np.empty((height, width, 3), dtype=np.uint8)
+        z = np.empty((height, width), dtype=np.float32)
         near, far = self._znear, self._zfar
         # Background: the far plane and the sky box (drawn at ≈ 0.6–0.7 zfar; the scene itself
-        # ends well before 0.5 zfar), i.e. buffer values beyond that of z = 0.5 zfar.
-        background = np.greater(d, np.float32((far - 2.0 * near) / (far - near)),
-                                out=target.background)
-        # OpenGL depth buffer value d ∈ [0, 1] → eye-space z, in float32 (the buffer's own
-        # precision; the rounding error is ≈ 0.1 mm at 3 m, far below the sensor noise).
-        denominator = np.multiply(d, np.float32(near - far), out=target.scratch)
-        denominator += np.float32(far)
-        z = np.divide(np.float32(near * far), denominator, dtype=np.float32)
-        np.copyto(z, np.float32(0.0), where=background)
-        if self._sky is not None:
-            self._paint_sky(rgb, background, data, cam, width, height)
+        # ends well before 0.5 zfar), i.e. buffer values beyond that of z = 0.5 zfar. The
+        # conversion runs in float32, the buffer's own precision (≈ 0.1 mm at 3 m).
+        finish_rgbd_into(
+            target.rgb, target.depth, near, far, (far - 2.0 * near) / (far - near),
+            k.fx, k.fy, k.cx, k.cy, rotation, np.asarray(data.cam_xpos[cam], dtype=np.float64),
+            sky is not None, _NO_COLOUR if sky is None else sky.base,
+            _NO_COLOUR if sky is None else sky.slope, ground is not None,
+            _NO_COLOUR if ground is None else ground.origin,
+            _NO_AXES if ground is None else ground.axes,
+            _NO_COLOUR[:2] if ground is None else ground.half_size,
+            _NO_COLOUR[:2] if ground is None else ground.repeat,
+            _NO_TEXTURE if ground is None else ground.texture,
+            light, rgb, z,
+        )
         return rgb, z
-
-    def _paint_sky(self, rgb: NDArray[np.uint8], background: NDArray[np.bool_],
-                   data: mujoco.MjData, cam: int, width: int, height: int) -> None:
-        """Fill the background pixels of ``rgb`` with the sky's gradient (module docstring).
-
-        The gradient is smooth: it is computed on a coarse grid, up-sampled bilinearly and
-        copied through the background mask (≈ 0.5 ms at 640×480, whatever the sky's share).
-        """
-        if self._sky is None:
-            return
-        rays = self._sky_rays(cam, width, height)
-        r = data.cam_xmat[cam].reshape(3, 3) @ MJ_TO_OPTICAL  # optical frame → world
-        sin_e = r[2, 0] * rays.x + r[2, 1] * rays.y + r[2, 2] * rays.z  # world z of the ray
-        base, slope = self._sky
-        coarse = base + slope * sin_e[:, :, None]
-        coarse = np.clip(np.rint(coarse), 0, 255).astype(np.uint8)
-        sky = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_LINEAR)
-        cv2.copyTo(sky, background.view(np.uint8), rgb)
-
-    def _sky_rays(self, cam: int, width: int, height: int) -> _Rays:
-        key = (cam, width, height)
-        rays = self._rays.get(key)
-        if rays is None:
-            k = CameraIntrinsics.from_fovy(width, height, float(self._model.cam_fovy[cam]))
-            cw = -(-width // SKY_GRID_PX)
-            ch = -(-height // SKY_GRID_PX)
-            # Where cv2.resize (INTER_LINEAR) samples the coarse image, in full-image pixels.
-            u = (np.arange(cw) + 0.5) * (width / cw) - 0.5
-            v = (np.arange(ch) + 0.5) * (height / ch) - 0.5
-            x = np.broadcast_to((u - k.cx) / k.fx, (ch, cw))
-            y = np.broadcast_to(((v - k.cy) / k.fy)[:, None], (ch, cw))
-            inv = 1.0 / np.sqrt(x**2 + y**2 + 1.0)
-            rays = _Rays(x * inv, y * inv, inv)
-            self._rays[key] = rays
-        return rays
 
     def render_segmentation(
         self,

@@ -104,7 +104,8 @@ class DepthNoiseModel:
         edge = np.empty(z.shape, dtype=np.bool_)
         thin = np.empty(z.shape, dtype=np.bool_)
         other = np.empty(z.shape, dtype=np.float32)
-        if not _classify(z, *self._thresholds(), np.empty_like(z), valid, edge, thin, other):
+        zf = np.empty(_padded_shape(z.shape, int(self.thin_width_px)), dtype=np.float32)
+        if not _classify(z, *self._thresholds(), zf, valid, edge, thin, other):
             raise InputError("depth", "contains NaN or Inf")
         return valid, edge, thin, other
 
@@ -125,7 +126,7 @@ class DepthNoiseModel:
             raise InputError("depth", f"at most {uniform.size} pixels, got {h * w}")
         start_u = int(rng.integers(0, uniform.size))
         start_g = int(rng.integers(0, normal.size))
-        ws = _Workspace.get(z.shape)
+        ws = _Workspace.get(z.shape, int(self.thin_width_px))
         if not _classify(z, *self._thresholds(), ws.zf, ws.valid, ws.edge, ws.thin, ws.other):
             raise InputError("depth", "contains NaN or Inf")
         out = np.empty_like(z)
@@ -150,17 +151,26 @@ def _plain_image(depth: NDArray[np.floating]) -> NDArray[np.float32]:
     return z if z.flags.writeable else z.copy()
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+def _padded_shape(shape: tuple[int, ...], thin_width: int) -> tuple[int, int]:
+    """Shape of :func:`_classify`'s scratch image: the depth image with a border of
+    max(1, ``thin_width``) pixels all round."""
+    pad = max(1, thin_width)
+    return (shape[0] + 2 * pad, shape[1] + 2 * pad)
+
+
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _classify(
     z: NDArray[np.float32], min_range: float, max_range: float, edge_jump: float,
     edge_jump_rel: float, thin_width: int, zf: NDArray[np.float32], valid: NDArray[np.bool_],
     edge: NDArray[np.bool_], thin: NDArray[np.bool_], other: NDArray[np.float32],
 ) -> bool:
     """The masks of :meth:`DepthNoiseModel.masks` into ``valid``, ``edge``, ``thin`` and
-    ``other``; ``zf`` is scratch: the depth with invalid pixels at 2 ``max_range`` (very
-    far). Image borders are replicated. Loops run along rows, so that they vectorise.
-    Returns False if ``z`` holds a NaN or an infinity (the masks are then meaningless)."""
+    ``other``; ``zf`` is scratch of :func:`_padded_shape`: the depth with invalid pixels at
+    2 ``max_range`` (very far), its borders replicated into the padding so that every
+    neighbour is read at a fixed offset (the loops vectorise). Returns False if ``z`` holds a
+    NaN or an infinity (the masks are then meaningless)."""
     h, w = z.shape
+    pad = (zf.shape[0] - h) // 2
     lo_r = np.float32(min_range)
     hi_r = np.float32(max_range)
     far = np.float32(2.0 * max_range)
@@ -169,46 +179,48 @@ def _classify(
     shrink = np.float32(1.0 - edge_jump_rel)
     bad = 0
     for i in nb.prange(h):
+        padded = zf[i + pad]
         for j in range(w):
             value = z[i, j]
             bad += not np.isfinite(value)
             inside = (value >= lo_r) & (value <= hi_r)
             valid[i, j] = inside
-            zf[i, j] = value if inside else far
+            padded[j + pad] = value if inside else far
+        for j in range(pad):
+            padded[j] = padded[pad]
+            padded[w + pad + j] = padded[w + pad - 1]
+    for i in range(pad):
+        zf[i] = zf[pad]
+        zf[h + pad + i] = zf[h + pad - 1]
     k = thin_width
     for i in nb.prange(h):
-        row = zf[i]
-        up = zf[max(i - 1, 0)]
-        down = zf[min(i + 1, h - 1)]
+        r = i + pad
+        row = zf[r, pad:pad + w]
+        up = zf[r - 1, pad:pad + w]
+        down = zf[r + 1, pad:pad + w]
+        left = zf[r, pad - 1:pad - 1 + w]
+        right = zf[r, pad + 1:pad + 1 + w]
         # Largest and smallest of the pixel and its 4-neighbours; the farthest within k
-        # pixels west, east, north and south.
+        # pixels west, east, north and south (d outermost: the inner loops vectorise).
         largest = np.empty(w, dtype=np.float32)
         smallest = np.empty(w, dtype=np.float32)
         for j in range(w):
-            left = row[j - 1] if j > 0 else row[0]
-            right = row[j + 1] if j < w - 1 else row[w - 1]
-            a = max(row[j], up[j], down[j])
-            b = min(row[j], up[j], down[j])
-            largest[j] = max(a, max(left, right))
-            smallest[j] = min(b, min(left, right))
+            largest[j] = max(max(row[j], up[j]), max(down[j], max(left[j], right[j])))
+            smallest[j] = min(min(row[j], up[j]), min(down[j], min(left[j], right[j])))
         west = row.copy()
         east = row.copy()
         north = row.copy()
         south = row.copy()
         for d in range(1, k + 1):
-            above_row = zf[max(i - d, 0)]
-            below_row = zf[min(i + d, h - 1)]
+            west_d = zf[r, pad - d:pad - d + w]
+            east_d = zf[r, pad + d:pad + d + w]
+            north_d = zf[r - d, pad:pad + w]
+            south_d = zf[r + d, pad:pad + w]
             for j in range(w):
-                north[j] = max(north[j], above_row[j])
-                south[j] = max(south[j], below_row[j])
-            for j in range(d, w):
-                west[j] = max(west[j], row[j - d])
-            for j in range(min(d, w)):
-                west[j] = max(west[j], row[0])
-            for j in range(w - d):
-                east[j] = max(east[j], row[j + d])
-            for j in range(max(w - d, 0), w):
-                east[j] = max(east[j], row[w - 1])
+                west[j] = max(west[j], west_d[j])
+                east[j] = max(east[j], east_d[j])
+                north[j] = max(north[j], north_d[j])
+                south[j] = max(south[j], south_d[j])
         for j in range(w):
             centre = row[j]
             above = centre * grow + jump  # farther than this: a jump away from the camera
@@ -221,7 +233,7 @@ def _classify(
     return bad == 0
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _perturb(
     z: NDArray[np.float32], valid: NDArray[np.bool_], edge: NDArray[np.bool_],
     thin: NDArray[np.bool_], other: NDArray[np.float32], uniform: NDArray[np.float32],
@@ -244,48 +256,70 @@ def _perturb(
     lo_r = np.float32(min_range)
     hi_r = np.float32(max_range)
     for i in nb.prange(h):
-        for j in range(w):
-            a = start_u + i * w + j
-            b = start_g + i * w + j
-            u = uniform[a - size_u if a >= size_u else a]  # the tables wrap around
-            g = normal[b - size_g if b >= size_g else b]
-            value = z[i, j]
-            dropped = False
-            if edge[i, j]:
-                if u < drop_edge:
-                    dropped = True
-                elif u < fly_until:  # a flying pixel, between the two sides of the jump
-                    value = value + (other[i, j] - value) * ((u - drop_edge) * fly_scale)
-            if thin[i, j] and u < drop_thin:
-                dropped = True
-            value += g * value * value * gain
-            if unit > 0.0:
-                value = np.float32(np.rint(value * inverse_unit)) * unit
-            keep = valid[i, j] and not dropped and lo_r <= value <= hi_r
-            out[i, j] = value if keep else np.float32(0.0)
+        # This row's samples: contiguous in both tables unless a table wraps inside the row.
+        a0 = (start_u + i * w) % size_u
+        b0 = (start_g + i * w) % size_g
+        if a0 + w <= size_u and b0 + w <= size_g:
+            _perturb_row(z[i], valid[i], edge[i], thin[i], other[i], uniform[a0:a0 + w],
+                         normal[b0:b0 + w], drop_edge, fly_until, fly_scale, drop_thin, gain,
+                         unit, inverse_unit, lo_r, hi_r, out[i])
+        else:
+            u_row = np.empty(w, dtype=np.float32)
+            g_row = np.empty(w, dtype=np.float32)
+            for j in range(w):
+                u_row[j] = uniform[(a0 + j) % size_u]
+                g_row[j] = normal[(b0 + j) % size_g]
+            _perturb_row(z[i], valid[i], edge[i], thin[i], other[i], u_row, g_row, drop_edge,
+                         fly_until, fly_scale, drop_thin, gain, unit, inverse_unit, lo_r, hi_r,
+                         out[i])
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _perturb_row(
+    z: NDArray[np.float32], valid: NDArray[np.bool_], edge: NDArray[np.bool_],
+    thin: NDArray[np.bool_], other: NDArray[np.float32], uniform: NDArray[np.float32],
+    normal: NDArray[np.float32], drop_edge: np.float32, fly_until: np.float32,
+    fly_scale: np.float32, drop_thin: np.float32, gain: np.float32, unit: np.float32,
+    inverse_unit: np.float32, lo_r: np.float32, hi_r: np.float32, out: NDArray[np.float32],
+) -> None:
+    """One row of :func:`_perturb`, branch-free so that it vectorises."""
+    quantise = unit > 0.0
+    for j in range(z.shape[0]):
+        u = uniform[j]
+        value = z[j]
+        on_edge = edge[j]
+        dropped = (on_edge & (u < drop_edge)) | (thin[j] & (u < drop_thin))
+        flying = on_edge & (u >= drop_edge) & (u < fly_until)  # between the jump's sides
+        value = value + (other[j] - value) * ((u - drop_edge) * fly_scale) if flying else value
+        value += normal[j] * value * value * gain
+        rounded = np.float32(np.rint(value * inverse_unit)) * unit
+        value = rounded if quantise else value
+        keep = valid[j] & (not dropped) & (lo_r <= value) & (value <= hi_r)
+        out[j] = value if keep else np.float32(0.0)
 
 
 class _Workspace:
-    """Reused per-shape buffers of the noise model (one set per image size, per process):
-    ``zf`` the depth with invalid pixels very far, and the masks of :meth:`masks`. The model's
-    results never alias them. Not for concurrent use from several threads."""
+    """Reused buffers of the noise model, one set per image size and thin width, per process:
+    ``zf`` the padded depth with invalid pixels very far, and the masks of :meth:`masks`. The
+    model's results never alias them. Not for concurrent use from several threads."""
 
-    _cache: ClassVar[dict[tuple[int, ...], _Workspace]] = {}
+    _cache: ClassVar[dict[tuple[tuple[int, ...], int], _Workspace]] = {}
 
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        self.zf = np.empty(shape, dtype=np.float32)
+    def __init__(self, shape: tuple[int, ...], thin_width: int) -> None:
+        self.zf = np.empty(_padded_shape(shape, thin_width), dtype=np.float32)
         self.other = np.empty(shape, dtype=np.float32)
         self.valid = np.empty(shape, dtype=bool)
         self.edge = np.empty(shape, dtype=bool)
         self.thin = np.empty(shape, dtype=bool)
 
     @classmethod
-    def get(cls, shape: tuple[int, ...]) -> _Workspace:
-        ws = cls._cache.get(shape)
+    def get(cls, shape: tuple[int, ...], thin_width: int) -> _Workspace:
+        key = (shape, thin_width)
+        ws = cls._cache.get(key)
         if ws is None:
             if len(cls._cache) >= 8:  # a few image sizes in practice
                 cls._cache.clear()
-            ws = cls._cache[shape] = cls(shape)
+            ws = cls._cache[key] = cls(shape, thin_width)
         return ws
 
 

@@ -626,7 +626,8 @@ class VineyardSim:
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
             light = self.spec.lighting
-            self._renderer = CameraRenderer(self.model, sky=(light.sky_top, light.sky_bottom))
+            self._renderer = CameraRenderer(self.model, sky=(light.sky_top, light.sky_bottom),
+                                            ground="ground")
         return self._renderer
 
     @staticmethod

@@ -1,0 +1,273 @@
+"""The background of an RGB-D frame painted after rendering: the sky and the ground plane.
+
+On the software rasteriser the two largest surfaces of the vineyard scene, MuJoCo's sky box
+and its textured ground plane, cost ≈ 5 ms and ≈ 4–5 ms of a 640×480 frame. Both are simple
+enough to draw exactly per pixel once the scene has been rasterised without them: every pixel
+the rasteriser left empty looks along a ray that either meets the ground plane (within its
+extent) or the sky.
+
+- **Sky**: the vertical gradient ``bottom + (top − bottom) · (0.5 + 0.45 sin e)``, e the
+  elevation of the pixel's ray (MuJoCo's ``gradient`` sky box, fitted: within 2 of 255 grey
+  levels, 0.5 on average).
+- **Ground**: a finite plane with a 2-D texture, lit as OpenGL's fixed pipeline lights it in
+  MuJoCo: texel · min(1, rgb · (Σ ambient + Σ diffuse · max(0, n · l))), summed over the
+  model's directional lights and the headlight (which shines along the camera's forward
+  axis). Specular highlights (≤ 0.05 · specular of the sun on this scene) and texture
+  mipmapping are left out. Its depth is the exact ray–plane intersection.
+
+:func:`finish_rgbd_into` turns the raw OpenGL buffers into the frame: rows flipped to top-down,
+the depth buffer converted to metric z-depth (0 where nothing is seen), and the background
+painted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numba as nb
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vendemmia.errors import ConfigurationError
+from vendemmia.validation import FloatArray
+
+# Where a textured material keeps its colour texture (mjtTextureRole.mjTEXROLE_RGB).
+_RGB_ROLE = 1
+
+
+@dataclass(frozen=True)
+class SkyGradient:
+    """The sky box's gradient as colour (0–255) = ``base + slope · sin e`` per channel."""
+
+    base: FloatArray
+    slope: FloatArray
+
+    @classmethod
+    def from_colors(cls, top: ArrayLike, bottom: ArrayLike) -> SkyGradient:
+        """From the ``rgb1`` (top) and ``rgb2`` (bottom) colours in [0, 1] of the sky box."""
+        t = 255.0 * np.clip(np.asarray(top, dtype=np.float64).reshape(3), 0.0, 1.0)
+        b = 255.0 * np.clip(np.asarray(bottom, dtype=np.float64).reshape(3), 0.0, 1.0)
+        return cls(base=0.5 * (t + b), slope=0.45 * (t - b))
+
+
+@dataclass(frozen=True)
+class PaintedGround:
+    """A textured plane geom of a model, and the lights that shine on it.
+
+    Attributes:
+        geom: the plane's geom id.
+        origin: (3,) its centre in the world (m).
+        axes: (3, 3) rows: its x axis, y axis and normal in the world.
+        half_size: (2,) half extents along x and y (m).
+        repeat: (2,) texture repetitions over the whole plane (``texrepeat``).
+        texture: (H, W, 3) uint8 texels, row 0 at the texture's v = 1.
+        albedo: (3,) the material's rgb.
+        ambient: (3,) summed ambient light (lights and headlight).
+        light_directions: (L, 3) unit directions the directional lights travel in.
+        light_diffuse: (L, 3) their diffuse colours.
+        headlight_diffuse: (3,) the headlight's diffuse colour (0 when it is off).
+    """
+
+    geom: int
+    origin: FloatArray
+    axes: FloatArray
+    half_size: FloatArray
+    repeat: FloatArray
+    texture: NDArray[np.uint8]
+    albedo: FloatArray
+    ambient: FloatArray
+    light_directions: FloatArray
+    light_diffuse: FloatArray
+    headlight_diffuse: FloatArray
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, name: str) -> PaintedGround:
+        """The plane geom ``name`` of ``model``, which must be a finite textured plane on the
+        world body, lit only by directional lights without shadows.
+
+        Raises:
+            ConfigurationError: naming what makes the plane impossible to paint.
+        """
+        geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if geom < 0:
+            raise ConfigurationError(f"ground: no geom called {name!r}")
+        if model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_PLANE:
+            raise ConfigurationError(f"ground: geom {name!r} is not a plane")
+        if model.geom_bodyid[geom] != 0:
+            raise ConfigurationError(f"ground: plane {name!r} must be on the world body")
+        half = np.array(model.geom_size[geom, :2], dtype=np.float64)
+        if np.any(half <= 0.0):
+            raise ConfigurationError(f"ground: plane {name!r} must be finite")
+        material = int(model.geom_matid[geom])
+        texture_id = int(model.mat_texid[material, _RGB_ROLE]) if material >= 0 else -1
+        if texture_id < 0:
+            raise ConfigurationError(f"ground: plane {name!r} needs a material with a texture")
+        if model.mat_texuniform[material]:
+            raise ConfigurationError(f"ground: plane {name!r}: texuniform is not supported")
+        h, w, c = (int(model.tex_height[texture_id]), int(model.tex_width[texture_id]),
+                   int(model.tex_nchannel[texture_id]))
+        start = int(model.tex_adr[texture_id])
+        texels = np.asarray(model.tex_data[start:start + h * w * c]).reshape(h, w, c)
+        if c < 3:
+            raise ConfigurationError(f"ground: plane {name!r}: texture has {c} channels")
+        for light in range(model.nlight):  # (the cameras draw no shadows)
+            if model.light_type[light] != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL:
+                raise ConfigurationError("ground: painting needs directional lights only")
+        on = np.asarray(model.light_active, dtype=bool)
+        directions = np.array(model.light_dir[on], dtype=np.float64).reshape(-1, 3)
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        head = model.vis.headlight
+        head_on = bool(head.active)
+        ambient = np.array(model.light_ambient[on], dtype=np.float64).sum(axis=0).reshape(3)
+        if head_on:
+            ambient = ambient + np.asarray(head.ambient, dtype=np.float64)
+        rotation = np.empty(9)
+        mujoco.mju_quat2Mat(rotation, np.asarray(model.geom_quat[geom], dtype=np.float64))
+        return cls(
+            geom=int(geom),
+            origin=np.array(model.geom_pos[geom], dtype=np.float64),
+            axes=rotation.reshape(3, 3).T.copy(),
+            half_size=half,
+            repeat=np.array(model.mat_texrepeat[material], dtype=np.float64),
+            texture=np.ascontiguousarray(texels[:, :, :3], dtype=np.uint8),
+            albedo=np.array(model.mat_rgba[material, :3], dtype=np.float64),
+            ambient=ambient,
+            light_directions=directions,
+            light_diffuse=np.array(model.light_diffuse[on], dtype=np.float64).reshape(-1, 3),
+            headlight_diffuse=(np.asarray(head.diffuse, dtype=np.float64) if head_on
+                               else np.zeros(3)),
+        )
+
+    def light(self, camera_forward: FloatArray) -> FloatArray:
+        """(3,) lit colour factor of the ground, clamped to 1, for a camera looking along the
+        unit world vector ``camera_forward`` (the headlight's direction)."""
+        normal = self.axes[2]
+        total = self.ambient.copy()
+        for direction, diffuse in zip(self.light_directions, self.light_diffuse, strict=True):
+            total += diffuse * max(0.0, -float(normal @ direction))
+        total += self.headlight_diffuse * max(0.0, -float(normal @ camera_forward))
+        return np.minimum(self.albedo * total, 1.0)
+
+
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def finish_rgbd_into(
+    raw_rgb: NDArray[np.uint8], raw_depth: NDArray[np.float32], near: float, far: float,
+    threshold: float, fx: float, fy: float, cx: float, cy: float,
+    rotation: NDArray[np.float64], position: NDArray[np.float64], paint_sky: bool,
+    sky_base: NDArray[np.float64], sky_slope: NDArray[np.float64], paint_ground: bool,
+    ground_origin: NDArray[np.float64], ground_axes: NDArray[np.float64],
+    ground_half: NDArray[np.float64], ground_repeat: NDArray[np.float64],
+    texture: NDArray[np.uint8], ground_light: NDArray[np.float64],
+    rgb: NDArray[np.uint8], depth: NDArray[np.float32],
+) -> None:
+    """The frame from OpenGL's bottom-up buffers (module docstring).
+
+    ``raw_depth`` holds OpenGL depth values d ∈ [0, 1]; a value above ``threshold`` is
+    background, anything else becomes the z-depth ``near·far / (far − d·(far − near))`` (m),
+    in float32 like the buffer. ``rotation`` maps the optical frame (x right, y down, z
+    forward) to the world and ``position`` is the camera's centre; ``fx, fy, cx, cy`` are the
+    intrinsics (pixel centres at integer coordinates). Background pixels whose ray meets the
+    ground within its extent get its colour and depth; the others get the sky's colour if
+    ``paint_sky`` (else they keep the rendered colour) and depth 0.
+    """
+    h, w = raw_depth.shape
+    th, tw = texture.shape[0], texture.shape[1]
+    nf = np.float32(near * far)
+    span = np.float32(far - near)
+    farf = np.float32(far)
+    cut = np.float32(threshold)
+    # Ray r = R · (u, v, 1) with u = (j − cx)/fx, v = (i − cy)/fy: r = R₀ u + b(v), b(v) =
+    # R₁ v + R₂. Any linear function of r (its world z, its rate towards the plane n·r, the
+    # plane's axes) is then a·u + c(v), with a per image and c per row. The plane is met at
+    # z-depth t = height / (n·r), height = n·(o − p) < 0 (seen from above: face culling
+    # hides its lower side), at in-plane coordinates (ex, ey)·(p − o) + t (ex, ey)·r.
+    us = (np.arange(w) - cx) / fx
+    normal = ground_axes[2]
+    height = 0.0
+    x0 = 0.0
+    y0 = 0.0
+    for k in range(3):
+        height += normal[k] * (ground_origin[k] - position[k])
+        x0 += ground_axes[0, k] * (position[k] - ground_origin[k])
+        y0 += ground_axes[1, k] * (position[k] - ground_origin[k])
+    rate_u = 0.0
+    x_u = 0.0
+    y_u = 0.0
+    for k in range(3):
+        rate_u += normal[k] * rotation[k, 0]
+        x_u += ground_axes[0, k] * rotation[k, 0]
+        y_u += ground_axes[1, k] * rotation[k, 0]
+    # Texture coordinates: (0.5 ± 0.5 l / half) · repeat, as a + b·l.
+    su = 0.5 * ground_repeat[0] / ground_half[0]
+    sv = -0.5 * ground_repeat[1] / ground_half[1]
+    tu0 = 0.5 * ground_repeat[0]
+    tv0 = 0.5 * ground_repeat[1]
+    # The ground's lit texels, flattened: (th · tw, 3).
+    lit = np.empty((th * tw, 3), dtype=np.uint8)
+    for a in range(th):
+        for b in range(tw):
+            for c in range(3):
+                lit[a * tw + b, c] = np.uint8(min(255.0, texture[a, b, c] * ground_light[c] + 0.5))
+    draw_ground = paint_ground and height < 0.0
+    flat_in = raw_rgb.reshape(h, 3 * w)
+    flat_out = rgb.reshape(h, 3 * w)
+    # Rows run in three passes that vectorise: depth (and which pixels are background),
+    # then the ground and the sky for the whole row, branch-free, then the background's
+    # pixels picked from those.
+    for i in nb.prange(h):
+        src = h - 1 - i
+        depth_in = raw_depth[src]
+        depth_out = depth[i]
+        row_out = rgb[i]
+        copy_in = flat_in[src]
+        copy_out = flat_out[i]
+        for j in range(3 * w):
+            copy_out[j] = copy_in[j]
+        background = 0
+        for j in range(w):
+            d = depth_in[j]
+            far_away = d > cut
+            background += far_away
+            depth_out[j] = np.float32(0.0) if far_away else nf / (farf - d * span)
+        if background == 0 or not (draw_ground or paint_sky):
+            continue
+        v = (i - cy) / fy
+        b0 = rotation[0, 1] * v + rotation[0, 2]
+        b1 = rotation[1, 1] * v + rotation[1, 2]
+        b2 = rotation[2, 1] * v + rotation[2, 2]
+        rate_v = normal[0] * b0 + normal[1] * b1 + normal[2] * b2
+        x_v = ground_axes[0, 0] * b0 + ground_axes[0, 1] * b1 + ground_axes[0, 2] * b2
+        y_v = ground_axes[1, 0] * b0 + ground_axes[1, 1] * b1 + ground_axes[1, 2] * b2
+        texel = np.empty(w, dtype=np.int64)
+        ground_z = np.empty(w, dtype=np.float32)
+        sin_e = np.empty(w, dtype=np.float64)
+        v2 = v * v + 1.0
+        for j in range(w):
+            u = us[j]
+            rate = rate_u * u + rate_v
+            t = height / rate
+            lx = x0 + t * (x_u * u + x_v)
+            ly = y0 + t * (y_u * u + y_v)
+            on = (draw_ground & (rate < 0.0) & (abs(lx) <= ground_half[0])
+                  & (abs(ly) <= ground_half[1]) & (t >= near))
+            tu = min(max(tu0 + su * lx, 0.0), 1e9)  # ≥ 0 on the plane; clamped off it
+            tv = min(max(tv0 + sv * ly, 0.0), 1e9)
+            col = min(int((tu - int(tu)) * tw), tw - 1)
+            row = min(int((tv - int(tv)) * th), th - 1)
+            texel[j] = row * tw + col if on else -1
+            ground_z[j] = t
+            sin_e[j] = (rotation[2, 0] * u + b2) / np.sqrt(u * u + v2)
+        for j in range(w):
+            if depth_in[j] <= cut:
+                continue
+            k = texel[j]
+            if k >= 0:
+                row_out[j, 0] = lit[k, 0]
+                row_out[j, 1] = lit[k, 1]
+                row_out[j, 2] = lit[k, 2]
+                depth_out[j] = ground_z[j]
+            elif paint_sky:
+                for c in range(3):
+                    value = sky_base[c] + sky_slope[c] * sin_e[j] + 0.5
+                    row_out[j, c] = np.uint8(min(255.0, max(0.0, value)))
