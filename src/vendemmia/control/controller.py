@@ -36,14 +36,17 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vendemmia.control.assembly import (
-    BAD_READING_FIELDS,
-    BASE_NONE,
-    assemble_and_check,
-    command_from_solution,
-)
+from vendemmia.control.assembly import BAD_READING_FIELDS, BASE_NONE, command_from_solution
 from vendemmia.control.config import ControllerConfig
 from vendemmia.control.output import ControlOutput, ControlStatus
+from vendemmia.control.tick_table import (
+    CERTIFIED_OUT,
+    GAZE_LENGTH,
+    PREVIOUS_TWISTS_ADDRESS,
+    QDOT_LENGTH,
+    TickTable,
+    run_tick,
+)
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.geometry import matrix_to_quat
 from vendemmia.hqp import HierarchicalSolver, Level, LevelStatus
@@ -62,31 +65,30 @@ from vendemmia.validation import FloatArray, as_vector
 _HAND_GUIDING = ArmMode.HAND_GUIDING
 _AUTONOMOUS = ArmMode.AUTONOMOUS
 _FAILED = LevelStatus.SOLVER_FAILED
+_OK = ControlStatus.OK
+_DEGRADED = ControlStatus.DEGRADED
 _LEVEL_NAMES = ("interaction", "redundancy")
-_EMPTY = np.empty(0)
-_FLOAT64 = np.dtype(np.float64)
 
 
-def _reading(field: str, value: object, shape: tuple[int, ...]) -> tuple[FloatArray, str | None]:
-    """The reading as a float64 array, and why it cannot be used (None if it has ``shape``;
-    finiteness is checked by the compiled assembly, in the same pass as the rows)."""
-    if (
-        value.__class__ is np.ndarray
-        and value.dtype is _FLOAT64  # type: ignore[attr-defined]
-        and value.flags.c_contiguous  # type: ignore[attr-defined]
-        and value.flags.writeable  # type: ignore[attr-defined]
-    ):
-        array = value
+def _read_into(field: str, value: object, buffer: FloatArray) -> str | None:
+    """Copy the reading ``value`` into ``buffer`` (float64, its shape); return why it cannot
+    be used, or None. Finiteness is checked by the compiled tick, in the same pass as the
+    rows."""
+    if value.__class__ is np.ndarray:
+        shape = value.shape  # type: ignore[attr-defined]
     else:
-        # A copy, C-contiguous and writeable: the compiled tick has one version, for that
-        # kind of array (any other would be compiled, seconds, inside the tick).
         try:
-            array = np.array(value, dtype=np.float64, order="C")
+            value = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
-            return _EMPTY, f"{field}: not numeric"
-    if array.shape != shape:
-        return array, f"{field}: expected shape {shape}, got {array.shape}"
-    return array, None
+            return f"{field}: not numeric"
+        shape = value.shape
+    if shape != buffer.shape:
+        return f"{field}: expected shape {buffer.shape}, got {shape}"
+    try:
+        np.copyto(buffer, value, casting="same_kind")
+    except TypeError:
+        return f"{field}: not numeric"
+    return None
 
 
 class SharedController:
@@ -156,13 +158,26 @@ class SharedController:
         self._lower_u, self._upper_u = self._box[0, :n_u], self._box[1, :n_u]
         self._packed_targets = np.zeros((arms, TARGET_SIZE))
         self._hand_guided = np.zeros(arms, dtype=np.int8)
-        self._measured_twists = np.zeros((arms, 6))
-        self._zero_wrenches = np.zeros((arms, 6))
         self._offsets = np.array([0, 6 * arms, 6 * arms], dtype=np.int64)
+        # The readings and results of the compiled tick, at fixed addresses (tick_table).
+        self._q = np.zeros(n)
+        self._qdot = np.zeros(n)
+        self._wrenches = np.zeros((arms, 6))
+        self._gaze = np.zeros(3)
+        self._previous_twists = np.zeros((arms, 6))  # commanded at the previous tick
+        self._measured_twists = np.zeros((arms, 6))  # J(q) q̇ from a measured q̇
+        self._poses = np.zeros((arms, 13))
+        self._qdot_command = np.zeros(n)
+        self._twists = np.zeros((arms, 6))
+        self._bounded = self.posture.bounded.astype(np.int8)
+        # The v_p of Eq. 20 the tick reads: the previous command's twists, or the measured.
+        self._twist_addresses = (self._previous_twists.ctypes.data,
+                                 self._measured_twists.ctypes.data)
+        self._table: TickTable | None = None
+        self._table_check: object = None
         self._modes: dict[str, ArmMode] = dict.fromkeys(self.arm_names, ArmMode.AUTONOMOUS)
         self._hold: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
         self._last_target: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
-        self._previous_twists = np.zeros((arms, 6))
         self._initialised = False
         self._solved = False
         self._warm_up()
@@ -184,7 +199,37 @@ class SharedController:
         self.solver.reset()
         self._initialised = False
         self._solved = False
-        self._previous_twists = np.zeros_like(self._previous_twists)
+        self._previous_twists.fill(0.0)
+
+    def _tick_table(self) -> TickTable:
+        """The table of the compiled tick's buffers, made anew when the solver's check
+        buffers were replaced (after ``solver.reset()``)."""
+        check = self.solver.check_buffers(len(_LEVEL_NAMES))
+        if self._table is not None and check is self._table_check:
+            return self._table
+        kin = self.kinematics
+        buffers = {
+            "q": self._q, "qpos": kin.qpos, "qpos_index": kin.qpos_index,
+            "jacobian_sites": kin.jacobian_sites, "jacobians": kin.jacobians,
+            "dof_index": kin.dof_index, "site_xpos": kin.site_xpos,
+            "site_xmat": kin.site_xmat, "tcp_sites": kin.tcp_site_ids,
+            "wrenches": self._wrenches, "qdot": self._qdot,
+            "previous_twists": self._previous_twists, "hand_guided": self._hand_guided,
+            "targets": self._packed_targets, "gaze_target": self._gaze,
+            "gains": self._gain_rows, "limits": self._limit_rows,
+            "nominal": self.posture.nominal, "bounded": self._bounded,
+            "posture_rows": self._posture_rows_with_gaze, "scalars": self._scalars,
+            "base": self._base, "kept": self._kept, "jacobian": self._jacobian,
+            "q_rows": self._q_rows, "rows": self._rows, "row_targets": self._row_targets,
+            "box": self._box, "poses": self._poses, "offsets": self._offsets,
+            "box_lower": check.box_lower, "box_upper": check.box_upper,
+            "guess": check.guess, "x_levels": check.x_levels, "norms2": check.norms2,
+            "qdot_command": self._qdot_command, "twists": self._twists,
+        }
+        self._table = TickTable(buffers, kin.model_address, kin.data_address,
+                                self._head_site)
+        self._table_check = check
+        return self._table
 
     @property
     def last_problem(self) -> tuple[tuple[Level, ...], VelocityBox] | None:
@@ -225,7 +270,7 @@ class SharedController:
             self._hold[name] = self._hold_target(pose)
             self._last_target[name] = None
             self._modes[name] = ArmMode.AUTONOMOUS
-        self._previous_twists = np.zeros((len(self.arm_names), 6))
+        self._previous_twists.fill(0.0)
         self._initialised = True
 
     def hold_pose(self, arm: str) -> EndEffectorTarget | None:
@@ -285,25 +330,26 @@ class SharedController:
                 if target is not None and target.__class__ is not EndEffectorTarget:
                     raise InputError(f"targets[{name!r}]", "expected an EndEffectorTarget")
 
-        n_arms = len(self.arm_names)
-        q_array, problem = _reading("q", q, (self.n,))
-        qdot_array = wrench_array = gaze_array = _EMPTY
+        # The readings go straight into the compiled tick's buffers.
+        q_array = self._q
+        problem = _read_into("q", q, q_array)
         if problem is None and qdot is not None:
-            qdot_array, problem = _reading("qdot", qdot, (self.n,))
-        if problem is None and wrenches is not None:
-            wrench_array, problem = _reading("wrenches", wrenches, (n_arms, 6))
+            problem = _read_into("qdot", qdot, self._qdot)
+        if problem is None:
+            if wrenches is None:
+                self._wrenches.fill(0.0)
+            else:
+                problem = _read_into("wrenches", wrenches, self._wrenches)
         if problem is None and gaze_target is not None:
-            gaze_array, problem = _reading("gaze_target", gaze_target, (3,))
-        if problem is None and gaze_target is not None and self._head_site < 0:
-            # No camera to point: the compiled pass never sees the point, check it here.
-            if not np.isfinite(gaze_array).all():
+            problem = _read_into("gaze_target", gaze_target, self._gaze)
+            if problem is None and self._head_site < 0 and not np.isfinite(self._gaze).all():
+                # No camera to point: the compiled pass never sees the point, check it here.
                 problem = "gaze_target: contains NaN or Inf"
         if problem is not None:
             if strict:
                 field, _, message = problem.partition(": ")
                 raise InputError(field, message)
             return self._reject(problem, modes)
-        h = self._zero_wrenches if wrenches is None else wrench_array
 
         kin = self.kinematics
         if not self._initialised:
@@ -337,23 +383,20 @@ class SharedController:
 
         # v_p of Eq. 20: J(q) q̇ from the measured q̇, else the twist commanded at the previous
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
-        previous_twists = self._previous_twists if qdot is None else self._measured_twists
-        use_gaze = gaze_target is not None and self._head_site >= 0
-        poses = np.empty((n_arms, 13))
-        qdot_command = np.empty(self.n)
-        twists = np.empty((n_arms, 6))
-        check = self.solver.check_buffers(len(_LEVEL_NAMES))
+        solver = self.solver
+        table = self._table
+        if table is None or solver.check_buffers(len(_LEVEL_NAMES)) is not self._table_check:
+            table = self._tick_table()
+        cells = table.table
+        if qdot is None:
+            cells[QDOT_LENGTH] = 0
+            cells[PREVIOUS_TWISTS_ADDRESS] = self._twist_addresses[0]
+        else:
+            cells[QDOT_LENGTH] = self.n
+            cells[PREVIOUS_TWISTS_ADDRESS] = self._twist_addresses[1]
+        cells[GAZE_LENGTH] = 3 if gaze_target is not None and self._head_site >= 0 else 0
         start = perf_counter()
-        m, certified = assemble_and_check(
-            q_array, kin.model_address, kin.data_address, kin.qpos, kin.qpos_index,
-            kin.jacobian_sites, kin.jacobians, kin.dof_index, kin.site_xpos, kin.site_xmat,
-            kin.tcp_site_ids, self._head_site, h, qdot_array, previous_twists,
-            self._hand_guided, self._packed_targets, gaze_array if use_gaze else _EMPTY,
-            self._gain_rows, self._limit_rows, self.posture.nominal, self.posture.bounded,
-            self._posture_rows_with_gaze, self._scalars, self._base, self._kept,
-            self._jacobian, self._q_rows, self._rows, self._row_targets, self._box, poses,
-            self._offsets, *check, qdot_command, twists,
-        )
+        m = run_tick(cells, solver.regularization, solver.hold_tolerance)
         elapsed = perf_counter() - start
         if m < 0:
             self._solved = False  # the rows were overwritten: no last problem to show
@@ -362,28 +405,34 @@ class SharedController:
                 return self._reject("hierarchy: a task row is not finite", modes)
             return self._bad_reading(field, strict, modes)
         self._solved = True
-        if certified == len(_LEVEL_NAMES):
+        poses = self._poses.copy()
+        if cells[CERTIFIED_OUT] == len(_LEVEL_NAMES):
             # The time of the whole compiled tick, shared by the levels: an upper bound.
-            result = self.solver.certified_result(_LEVEL_NAMES, elapsed / certified)
+            result = solver.certified_result(_LEVEL_NAMES, elapsed / len(_LEVEL_NAMES))
+            qdot_command = self._qdot_command.copy()
+            twists = self._twists.copy()
+            failed = ""
         else:
-            result = self.solver.solve_stacked(
+            result = solver.solve_stacked(
                 self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
                 self._lower_u, self._upper_u, check=False,
             )
+            qdot_command = np.empty(self.n)
+            twists = np.empty_like(self._twists)
             command_from_solution(
-                result.x, q_array, self._base, self._kept, self._jacobian, qdot_command, twists
+                result.x, self._q, self._base, self._kept, self._jacobian, qdot_command, twists
             )
-        self._previous_twists = twists
-        failed = [r.name for r in result.levels if r.status is _FAILED]
+            failed = ", ".join(r.name for r in result.levels if r.status is _FAILED)
+        self._previous_twists[:] = twists
         return ControlOutput(
-            qdot=qdot_command,
-            status=ControlStatus.DEGRADED if failed else ControlStatus.OK,
-            reason=f"solver failed at level(s) {', '.join(failed)}" if failed else "",
-            modes=dict(self._modes),
-            tcp_pose_array=poses[:, :12],
-            tcp_twists=twists,
-            box_relaxation=float(poses[0, 12]),
-            hqp=result,
+            qdot_command,
+            _DEGRADED if failed else _OK,
+            f"solver failed at level(s) {failed}" if failed else "",
+            self._modes.copy(),
+            poses[:, :12],
+            twists,
+            float(poses[0, 12]),
+            result,
         )
 
     def _resolve_target(self, name: str) -> EndEffectorTarget:
@@ -409,7 +458,7 @@ class SharedController:
     def _reject(self, reason: str, modes: Mapping[str, ArmMode] | None) -> ControlOutput:
         if modes is not None:
             self._modes.update(modes)
-        self._previous_twists = np.zeros((len(self.arm_names), 6))
+        self._previous_twists.fill(0.0)
         return ControlOutput(
             qdot=np.zeros(self.n),
             status=ControlStatus.INPUT_REJECTED,

@@ -1,0 +1,108 @@
+"""The compiled tick called through its table of buffer addresses."""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+import pytest
+
+from vendemmia.control import SharedController
+from vendemmia.control.assembly import assemble_and_check
+from vendemmia.control.tick_table import BUFFERS, CERTIFIED_OUT, SCALARS, TickTable, run_tick
+from vendemmia.errors import ConfigurationError
+from vendemmia.types import ArmMode, EndEffectorTarget
+
+# The arguments of assemble_and_check that are not buffers of the table.
+_NOT_BUFFERS = {"model", "data", "head_site", "regularization", "hold_tolerance"}
+
+
+def test_buffers_follow_the_compiled_ticks_arguments() -> None:
+    # run_tick addresses the buffers by their fixed position: it must be their argument order.
+    names = [p for p in inspect.signature(assemble_and_check.py_func).parameters
+             if p not in _NOT_BUFFERS]
+    assert names == [name for name, _, _ in BUFFERS]
+    assert SCALARS[:3] == ("model", "data", "head_site")
+
+
+def _run(ctrl: SharedController, q, **inputs):
+    out = ctrl.tick(q, **inputs)
+    assert out.ok
+    return out
+
+
+def test_table_tick_equals_the_direct_call(farming_model, farming_description) -> None:
+    ctrl = SharedController(farming_model, farming_description)
+    kin = ctrl.kinematics
+    rng = np.random.default_rng(3)
+    q = kin.nominal_posture + rng.normal(0.0, 0.1, kin.n)
+    ctrl.reset(q)
+    target = EndEffectorTarget(ctrl.hold_pose("left").position + 0.03,
+                               ctrl.hold_pose("left").orientation)
+    for _ in range(3):  # warm active sets: the check settles the tick
+        out = _run(ctrl, q, qdot=rng.normal(0.0, 0.1, kin.n),
+                   wrenches=rng.normal(0.0, 4.0, (2, 6)), targets={"left": target},
+                   modes={"right": ArmMode.HAND_GUIDING}, gaze_target=np.array([1.1, 0.2, 1.2]))
+    assert all(level.iterations == 0 for level in out.hqp.levels)
+    table = ctrl._table
+    assert table is not None
+    cells = table.table
+
+    # The state the next call starts from, copied; MuJoCo's data (the kinematics' buffers)
+    # is shared: both calls compute it from the same q.
+    shared = {"qpos", "site_xpos", "site_xmat", "jacobians"}
+    copies = {name: table.buffer(name) if name in shared else table.buffer(name).copy()
+              for name, _, _ in BUFFERS}
+    copies["previous_twists"] = ctrl._measured_twists.copy()  # a q̇ was given
+    check = ctrl.solver.check_buffers(2)
+    args = []
+    for name in inspect.signature(assemble_and_check.py_func).parameters:
+        if name in ("model", "data"):
+            args.append(int(cells[3 * len(BUFFERS) + SCALARS.index(name)]))
+        elif name == "head_site":
+            args.append(kin.head_camera_site_id)
+        elif name in ("regularization", "hold_tolerance"):
+            args.append(getattr(check, name))
+        else:
+            args.append(copies[name])
+
+    m = run_tick(cells, check.regularization, check.hold_tolerance)
+    m_direct, done = assemble_and_check(*args)
+    assert (m, cells[CERTIFIED_OUT]) == (m_direct, done) == (int(ctrl._offsets[2]), 2)
+    for name in ("rows", "row_targets", "box", "poses", "jacobian", "x_levels", "norms2",
+                 "guess", "qdot_command", "twists"):
+        np.testing.assert_array_equal(copies[name], table.buffer(name), err_msg=name)
+
+
+def test_table_follows_the_solvers_buffers(farming_model, farming_description) -> None:
+    ctrl = SharedController(farming_model, farming_description)
+    fresh = SharedController(farming_model, farming_description)
+    q = ctrl.kinematics.nominal_posture + 0.05
+    for c in (ctrl, fresh):
+        c.reset(q)
+    gaze = np.array([1.0, -0.2, 1.3])
+    for _ in range(2):
+        _run(ctrl, q, gaze_target=gaze)
+    first = ctrl._table
+    ctrl.solver.reset()  # new check buffers: the old table would point at freed memory
+    out = _run(ctrl, q, gaze_target=gaze)
+    assert ctrl._table is not first
+    for _ in range(2):
+        expected = _run(fresh, q, gaze_target=gaze)
+    np.testing.assert_allclose(out.qdot, expected.qdot, atol=1e-9)
+
+
+def test_table_rejects_wrong_buffers(farming_model, farming_description) -> None:
+    ctrl = SharedController(farming_model, farming_description)
+    table = ctrl._table
+    assert table is not None
+    buffers = {name: table.buffer(name) for name, _, _ in BUFFERS}
+    for name, bad in [("q", np.zeros(21, dtype=np.float32)),
+                      ("jacobian", np.zeros((21, 12)).T),
+                      ("guess", np.zeros(40, dtype=np.int8))]:
+        with pytest.raises(ConfigurationError, match=name):
+            TickTable({**buffers, name: bad}, 0, 0, -1)
+    missing = dict(buffers)
+    del missing["twists"]
+    with pytest.raises(ConfigurationError, match="twists"):
+        TickTable(missing, 0, 0, -1)
