@@ -106,3 +106,30 @@ def test_payload_tare_removes_a_held_weight_in_any_orientation():
     processor.clear_payload()
     h = processor.process(*reading(r0), r0, np.zeros(3), np.zeros(3))
     assert h[2] == pytest.approx(bunch_mass * 9.81)  # the robot holds the bunch up
+
+
+def test_process_into_is_process_with_the_sensor_pose(sim):
+    # The loop's form (4×4 pose, written into a row of a caller's array) gives the same
+    # filtered h as process(), sample after sample, payload tared.
+    tool = tool_inertia_from_model(farming_robot_model(), f"{ARM}_ft")
+    plain = WrenchProcessor(tool, dt=0.002, cutoff_hz=20.0)
+    into = WrenchProcessor(tool, dt=0.002, cutoff_hz=20.0)
+    sim.clear_pushes()
+    state = settle(sim, 50)
+    reading = state.wrist[ARM]
+    for p in (plain, into):
+        p.calibrate_bias(reading.force, reading.torque, reading.sensor_to_world[:3, :3])
+        p.tare_payload(reading.force + np.array([0.0, 0.0, 2.0]), reading.torque,
+                       reading.sensor_to_world[:3, :3])
+    sim.push(ARM, np.array([3.0, -2.0, 1.0]))
+    rows = np.zeros((2, 6))
+    for _ in range(20):
+        state = sim.step(command())
+        reading = state.wrist[ARM]
+        tcp = sim.data.site(f"{ARM}_tcp").xpos.copy()
+        expected = processed(plain, state, sim)
+        into.process_into(reading.force, reading.torque, reading.sensor_to_world, tcp,
+                          rows[1])
+        np.testing.assert_allclose(rows[1], expected, rtol=0, atol=1e-12)
+    assert np.abs(rows[1]).max() > 1.0 and not rows[0].any()
+    sim.clear_pushes()

@@ -33,6 +33,8 @@ def harvest_control_tick() -> Callable[[WorldState], RobotCommand]:
         for arm in description.arms
     }
     gaze = np.array([0.85, 0.0, 1.4])
+    arms = tuple(processors.items())
+    wrenches = np.empty((len(arms), 6))
     last: dict[str, Any] = {"poses": None}
 
     def tick(state: WorldState) -> RobotCommand:
@@ -44,15 +46,13 @@ def harvest_control_tick() -> Callable[[WorldState], RobotCommand]:
                     reading.force, reading.torque, reading.sensor_to_world[:3, :3]
                 )
             last["poses"] = np.array([p.position for p in controller.tcp_poses(state.q)])
-        wrenches = np.empty((len(processors), 6))
         # Moments are moved to the TCP of the previous tick: one period old (≈ 0.1 mm).
         positions = last["poses"]
-        for k, (name, processor) in enumerate(processors.items()):
-            reading = state.wrist[name]
-            pose = reading.sensor_to_world
-            wrenches[k] = processor.process(
-                reading.force, reading.torque, pose[:3, :3], pose[:3, 3], positions[k]
-            )
+        wrist = state.wrist
+        for k, (name, processor) in enumerate(arms):
+            reading = wrist[name]
+            processor.process_into(reading.force, reading.torque, reading.sensor_to_world,
+                                   positions[k], wrenches[k])
         out = controller.tick(state.q, wrenches=wrenches, gaze_target=gaze)
         if len(out.tcp_pose_array):
             last["poses"] = out.tcp_pose_array[:, :3]

@@ -157,6 +157,7 @@ class SharedController:
         self._box = np.zeros((5, n))
         self._lower_u, self._upper_u = self._box[0, :n_u], self._box[1, :n_u]
         self._packed_targets = np.zeros((arms, TARGET_SIZE))
+        self._packed_from: list[EndEffectorTarget | None] = [None] * arms
         self._hand_guided = np.zeros(arms, dtype=np.int8)
         self._offsets = np.array([0, 6 * arms, 6 * arms], dtype=np.int64)
         # The readings and results of the compiled tick, at fixed addresses (tick_table).
@@ -379,7 +380,9 @@ class SharedController:
                 self._last_target[name] = target
             else:
                 target = self._resolve_target(name)
-            self._packed_targets[k] = target.packed
+            if target is not self._packed_from[k]:  # targets are immutable: same object,
+                self._packed_targets[k] = target.packed  # same numbers
+                self._packed_from[k] = target
 
         # v_p of Eq. 20: J(q) q̇ from the measured q̇, else the twist commanded at the previous
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.

@@ -177,6 +177,26 @@ class WrenchProcessor:
         self._filtered = filtered
         return filtered.copy()
 
+    def process_into(
+        self,
+        force: FloatArray,
+        torque: FloatArray,
+        sensor_to_world: FloatArray,
+        tcp_position: FloatArray,
+        out: FloatArray,
+    ) -> None:
+        """:meth:`process` with the sensor's 4×4 world pose, writing h into ``out`` (6,):
+        the form a control loop calls every tick (float64 arrays, no copies)."""
+        first = self._filtered is None
+        if first:
+            self._filtered = np.empty(6)
+        _wrench_from_pose_into(
+            _plain(force), _plain(torque), _plain(sensor_to_world), _plain(tcp_position),
+            self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias,
+            self._payload_force, self._payload_moment_arm, self._filtered,
+            1.0 if first else self._alpha, out,
+        )
+
 
 _ZERO3 = np.zeros(3)
 _FLOAT64 = np.dtype(np.float64)
@@ -251,6 +271,20 @@ def _wrench_into(
             out[i] = h[i]
         else:
             out[i] += alpha * (h[i] - out[i])
+
+
+@nb.njit(cache=True, nogil=True)
+def _wrench_from_pose_into(
+    force: FloatArray, torque: FloatArray, pose: FloatArray, tcp_position: FloatArray,
+    weight: float, center_of_mass: FloatArray, bias: FloatArray, payload_force: FloatArray,
+    payload_moment_arm: FloatArray, filtered: FloatArray, alpha: float, out: FloatArray,
+) -> None:
+    """:func:`_wrench_into` with the rotation and the position taken from the sensor's 4×4
+    pose, the filter state ``filtered`` updated and copied into ``out``."""
+    _wrench_into(force, torque, pose[:3, :3], pose[:3, 3], tcp_position, weight,
+                 center_of_mass, bias, payload_force, payload_moment_arm, filtered, alpha)
+    for i in range(6):
+        out[i] = filtered[i]
 
 
 def _rotation(field: str, value: ArrayLike) -> FloatArray:

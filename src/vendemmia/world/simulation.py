@@ -560,8 +560,7 @@ class VineyardSim:
         # Hot path (every step): few NumPy calls, no comprehensions. Every array in the state
         # is a fresh copy, so a state kept by the caller never changes.
         qpos = self._qpos
-        wrench = self._sensors.wrench(self._sensor_rng)
-        poses = self._sensors.poses()
+        wrench, poses = self._sensors.read(self._sensor_rng)
         item = qpos.item
         wrist = {}
         gripper = {}

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import mujoco
+import numba as nb
 import numpy as np
 
 from vendemmia.errors import InputError
@@ -89,60 +90,74 @@ class WristSensors:
             ta = int(model.sensor(f"{arm}_wrist_torque").adr[0])
             idx.extend([*range(fa, fa + 3), *range(ta, ta + 3)])
             sites.append(model.site(f"{arm}_ft").id)
-        self._idx = np.array(idx, dtype=np.intp)
-        self._sites = np.array(sites, dtype=np.intp)
+        self._idx = np.array(idx, dtype=np.int64)
+        self._sites = np.array(sites, dtype=np.int64)
         self._bias = np.tile(np.concatenate([config.force_bias, config.torque_bias]), len(arms))
         self._sigma = np.tile([config.force_noise] * 3 + [config.torque_noise] * 3, len(arms))
-        # Flat views of the MjData buffers (they live as long as ``data``) and, per sensor,
-        # where its rotation and position entries go in the flattened (n, 4, 4) poses.
+        # The MjData buffers (they live as long as ``data``).
         self._sensordata = data.sensordata
-        self._site_xmat = data.site_xmat.reshape(-1)
-        self._site_xpos = data.site_xpos.reshape(-1)
-        self._rot_src = np.array([9 * s + j for s in sites for j in range(9)], dtype=np.intp)
-        self._pos_src = np.array([3 * s + j for s in sites for j in range(3)], dtype=np.intp)
-        self._rot_dst = np.array([16 * k + 4 * r + c for k in range(len(sites))
-                                  for r in range(3) for c in range(3)], dtype=np.intp)
-        self._pos_dst = np.array([16 * k + 4 * r + 3 for k in range(len(sites))
-                                  for r in range(3)], dtype=np.intp)
+        self._site_xmat = data.site_xmat
+        self._site_xpos = data.site_xpos
         self._noise_rng: np.random.Generator | None = None
-        self._noise = np.empty((0, self._idx.size))
+        self._noise = np.zeros((1, self._idx.size))
         self._noise_next = 0
-        n = len(arms)
-        self._pose_template = np.zeros((n, 4, 4))
-        self._pose_template[:, 3, 3] = 1.0
+        self._zero_noise = np.zeros(self._idx.size)
+
+    def _noise_sample(self, rng: np.random.Generator | None) -> FloatArray:
+        """The next noise sample (6 n,), zeros without noise."""
+        if not (self.config.noise and rng is not None):
+            return self._zero_noise
+        k = self._noise_next
+        if rng is not self._noise_rng or k >= self._noise.shape[0]:
+            self._noise = rng.standard_normal((self.NOISE_BLOCK, self._idx.size))
+            self._noise *= self._sigma
+            self._noise_rng = rng
+            k = 0
+        self._noise_next = k + 1
+        return self._noise[k]
+
+    def read(self, rng: np.random.Generator | None) -> tuple[FloatArray, FloatArray]:
+        """(6 n,) [force; torque] per arm in the sensor frames, bias and noise included, and
+        (n, 4, 4) the world poses of the sensor frames; fresh arrays."""
+        wrench = np.empty(self._idx.size)
+        poses = np.empty((self._sites.size, 4, 4))
+        _read_into(self._sensordata, self._idx, self._bias, self._noise_sample(rng),
+                   self._site_xmat, self._site_xpos, self._sites, wrench, poses)
+        return wrench, poses
 
     def wrench(self, rng: np.random.Generator | None) -> FloatArray:
         """(6 n,) [force; torque] per arm in the sensor frames, bias and noise included."""
-        wrench = self._sensordata[self._idx]
-        wrench += self._bias
-        if self.config.noise and rng is not None:
-            k = self._noise_next
-            if rng is not self._noise_rng or k >= self._noise.shape[0]:
-                self._noise = rng.standard_normal((self.NOISE_BLOCK, self._idx.size))
-                self._noise *= self._sigma
-                self._noise_rng = rng
-                k = 0
-            wrench += self._noise[k]
-            self._noise_next = k + 1
-        return wrench
+        return self.read(rng)[0]
 
     def poses(self) -> FloatArray:
         """(n, 4, 4) world poses of the sensor frames."""
-        poses = self._pose_template.copy()
-        flat = poses.reshape(-1)
-        flat[self._rot_dst] = self._site_xmat.take(self._rot_src)
-        flat[self._pos_dst] = self._site_xpos.take(self._pos_src)
-        return poses
+        return self.read(None)[1]
 
     def read_all(self, rng: np.random.Generator | None
                  ) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
         """arm → (force, torque, sensor_to_world 4×4), one noise sample for all arms."""
-        wrench = self.wrench(rng)
-        poses = self.poses()
+        wrench, poses = self.read(rng)
         return {
             arm: (wrench[6 * k:6 * k + 3], wrench[6 * k + 3:6 * k + 6], poses[k])
             for k, arm in enumerate(self.arms)
         }
+
+
+@nb.njit(cache=True, nogil=True)
+def _read_into(sensordata: FloatArray, idx: np.ndarray, bias: FloatArray, noise: FloatArray,
+               site_xmat: FloatArray, site_xpos: FloatArray, sites: np.ndarray,
+               wrench: FloatArray, poses: FloatArray) -> None:
+    """The readings (sensor values + bias + noise) and the sensor sites' 4×4 world poses."""
+    for i in range(idx.shape[0]):
+        wrench[i] = sensordata[idx[i]] + bias[i] + noise[i]
+    for k in range(sites.shape[0]):
+        s = sites[k]
+        for r in range(3):
+            for c in range(3):
+                poses[k, r, c] = site_xmat[s, 3 * r + c]
+            poses[k, r, 3] = site_xpos[s, r]
+            poses[k, 3, r] = 0.0
+        poses[k, 3, 3] = 1.0
 
 
 def gripper_weight_wrench(model: mujoco.MjModel, data: mujoco.MjData, arm: str
