@@ -26,6 +26,10 @@ def controller(farming_model, farming_description):
         ("wrenches", {"wrenches": np.full((2, 6), np.nan)}),
         ("wrenches", {"wrenches": np.zeros(6)}),
         ("gaze_target", {"gaze_target": [np.nan, 0, 1]}),
+        ("q", {"q": 0.0}),  # a scalar is not a configuration (no broadcasting)
+        ("q", {"q": np.zeros((1, 21))}),
+        ("q", {"q": np.array(["a"] * 21)}),
+        ("wrenches", {"wrenches": np.full((2, 6), 1j)}),
     ],
 )
 def test_bad_reading_gives_zero_velocity_and_a_reason(controller, field, kwargs):
@@ -39,6 +43,17 @@ def test_bad_reading_gives_zero_velocity_and_a_reason(controller, field, kwargs)
     assert excinfo.value.field == field
     # The next good tick works again.
     assert controller.tick(controller.kinematics.nominal_posture).ok
+
+
+def test_readings_of_other_numeric_kinds_are_read_as_numbers(controller):
+    q = controller.kinematics.nominal_posture
+    expected = controller.tick(q, wrenches=np.ones((2, 6)), gaze_target=[1.0, 0.2, 1.3])
+    for reading in (q.tolist(), q.astype(object), q[::-1].copy()[::-1]):
+        controller.reset(q)  # each tick from the same state
+        out = controller.tick(reading, wrenches=np.ones((2, 6), dtype=int),
+                              gaze_target=np.array([1.0, 0.2, 1.3], dtype=object))
+        assert out.ok
+        np.testing.assert_allclose(out.qdot, expected.qdot, atol=1e-9)
 
 
 @pytest.mark.parametrize(

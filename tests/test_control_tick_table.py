@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import inspect
+import pickle
 
 import numpy as np
 import pytest
@@ -31,7 +33,9 @@ def _run(ctrl: SharedController, q, **inputs):
     return out
 
 
-def test_table_tick_equals_the_direct_call(farming_model, farming_description) -> None:
+@pytest.mark.parametrize(("measured", "gaze"), [(True, True), (False, False)])
+def test_table_tick_equals_the_direct_call(farming_model, farming_description, measured,
+                                           gaze) -> None:
     ctrl = SharedController(farming_model, farming_description)
     kin = ctrl.kinematics
     rng = np.random.default_rng(3)
@@ -40,9 +44,10 @@ def test_table_tick_equals_the_direct_call(farming_model, farming_description) -
     target = EndEffectorTarget(ctrl.hold_pose("left").position + 0.03,
                                ctrl.hold_pose("left").orientation)
     for _ in range(3):  # warm active sets: the check settles the tick
-        out = _run(ctrl, q, qdot=rng.normal(0.0, 0.1, kin.n),
+        out = _run(ctrl, q, qdot=rng.normal(0.0, 0.1, kin.n) if measured else None,
                    wrenches=rng.normal(0.0, 4.0, (2, 6)), targets={"left": target},
-                   modes={"right": ArmMode.HAND_GUIDING}, gaze_target=np.array([1.1, 0.2, 1.2]))
+                   modes={"right": ArmMode.HAND_GUIDING},
+                   gaze_target=np.array([1.1, 0.2, 1.2]) if gaze else None)
     assert all(level.iterations == 0 for level in out.hqp.levels)
     table = ctrl._table
     assert table is not None
@@ -53,7 +58,13 @@ def test_table_tick_equals_the_direct_call(farming_model, farming_description) -
     shared = {"qpos", "site_xpos", "site_xmat", "jacobians"}
     copies = {name: table.buffer(name) if name in shared else table.buffer(name).copy()
               for name, _, _ in BUFFERS}
-    copies["previous_twists"] = ctrl._measured_twists.copy()  # a q̇ was given
+    # The entries whose length or target changes with the inputs.
+    copies["previous_twists"] = (ctrl._measured_twists if measured
+                                 else ctrl._previous_twists).copy()
+    if not measured:
+        copies["qdot"] = np.empty(0)
+    if not gaze:
+        copies["gaze_target"] = np.empty(0)
     check = ctrl.solver.check_buffers(2)
     args = []
     for name in inspect.signature(assemble_and_check.py_func).parameters:
@@ -84,9 +95,15 @@ def test_table_follows_the_solvers_buffers(farming_model, farming_description) -
     for _ in range(2):
         _run(ctrl, q, gaze_target=gaze)
     first = ctrl._table
-    ctrl.solver.reset()  # new check buffers: the old table would point at freed memory
+    ctrl.solver.reset()  # new check buffers: a new table must point at them
     out = _run(ctrl, q, gaze_target=gaze)
-    assert ctrl._table is not first
+    table = ctrl._table
+    assert table is not first
+    check = ctrl.solver.check_buffers(2)
+    for name in ("box_lower", "box_upper", "guess", "x_levels", "norms2"):
+        buffer = table.buffer(name)
+        assert buffer is getattr(check, name)
+        assert table.table[3 * [b[0] for b in BUFFERS].index(name)] == buffer.ctypes.data
     for _ in range(2):
         expected = _run(fresh, q, gaze_target=gaze)
     np.testing.assert_allclose(out.qdot, expected.qdot, atol=1e-9)
@@ -101,8 +118,38 @@ def test_table_rejects_wrong_buffers(farming_model, farming_description) -> None
                       ("jacobian", np.zeros((21, 12)).T),
                       ("guess", np.zeros(40, dtype=np.int8))]:
         with pytest.raises(ConfigurationError, match=name):
-            TickTable({**buffers, name: bad}, 0, 0, -1)
+            TickTable({**buffers, name: bad}, farming_model, ctrl.kinematics.data, -1)
     missing = dict(buffers)
     del missing["twists"]
     with pytest.raises(ConfigurationError, match="twists"):
-        TickTable(missing, 0, 0, -1)
+        TickTable(missing, farming_model, ctrl.kinematics.data, -1)
+    read_only = buffers["q"].copy()
+    read_only.flags.writeable = False
+    with pytest.raises(ConfigurationError, match="'q'"):
+        TickTable({**buffers, "q": read_only}, farming_model, ctrl.kinematics.data, -1)
+
+
+def test_table_entries_that_change_per_tick(farming_model, farming_description) -> None:
+    ctrl = SharedController(farming_model, farming_description)
+    table = ctrl._table
+    names = [name for name, _, _ in BUFFERS]
+    row = 3 * names.index("previous_twists")
+    table.use("previous_twists", 1)
+    assert table.table[row] == ctrl._measured_twists.ctypes.data
+    table.use("previous_twists", 0)
+    assert table.table[row] == ctrl._previous_twists.ctypes.data
+    table.set_length("gaze_target", 0)
+    assert table.table[3 * names.index("gaze_target") + 1] == 0
+    for name, length in [("gaze_target", 4), ("gaze_target", -1), ("rows", 1)]:
+        with pytest.raises(ConfigurationError, match=name):
+            table.set_length(name, length)
+
+
+def test_controller_refuses_to_be_copied(farming_model, farming_description) -> None:
+    # A copy would keep the original's buffer addresses and write into them.
+    ctrl = SharedController(farming_model, farming_description)
+    for make in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="SharedController"):
+            make(ctrl)
+        with pytest.raises(TypeError, match="Kinematics"):
+            make(ctrl.kinematics)

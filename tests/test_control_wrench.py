@@ -133,3 +133,18 @@ def test_process_into_is_process_with_the_sensor_pose(sim):
         np.testing.assert_allclose(rows[1], expected, rtol=0, atol=1e-12)
     assert np.abs(rows[1]).max() > 1.0 and not rows[0].any()
     sim.clear_pushes()
+
+
+def test_process_into_refuses_what_it_would_misread() -> None:
+    processor = WrenchProcessor(tool_inertia_from_model(farming_robot_model(), f"{ARM}_ft"),
+                                dt=0.002)
+    zero, pose, tcp = np.zeros(3), np.eye(4), np.zeros(3)
+    big = np.zeros(12)
+    for out in (big[:3], big[::2], np.zeros(6, dtype=np.float32), np.zeros((1, 6))):
+        with pytest.raises(InputError, match="out"):
+            processor.process_into(zero, zero, pose, tcp, out)
+    assert not big.any()
+    with pytest.raises(InputError, match="sensor_to_world"):
+        processor.process_into(zero, zero, np.eye(3), tcp, np.zeros(6))
+    with pytest.raises(InputError, match="force"):
+        processor.process_into(np.zeros(2), zero, pose, tcp, np.zeros(6))

@@ -51,38 +51,78 @@ def test_painted_background_matches_the_rendered_one(scene, camera) -> None:
     assert np.array_equal(frame.depth[rest], depth[rest])
 
 
-def test_ground_is_painted_only_where_the_plane_is_seen_from_above() -> None:
-    xml = """<mujoco><asset>
-      <texture name="t" type="2d" builtin="checker" rgb1="0.8 0.2 0.2" rgb2="0.2 0.2 0.8"
-               width="256" height="256"/>
-      <material name="m" texture="t" texrepeat="2 2"/></asset>
-      <visual><global offwidth="64" offheight="48"/></visual>
-      <worldbody><light directional="true" dir="0 0 -1"/>
-        <geom name="floor" type="plane" size="1 1 0.25" material="m"/>
-        <camera name="above" pos="0 0 1" xyaxes="1 0 0 0 1 0" fovy="120"/>
-        <camera name="below" pos="0 0 -1" xyaxes="1 0 0 0 -1 0" fovy="60"/>
-      </worldbody></mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
+_SMALL_SCENE = """<mujoco><asset>
+  <texture name="t" type="2d" file="{texture}"/>
+  <material name="m" texture="t" texrepeat="2 3"/></asset>
+  <visual><global offwidth="160" offheight="120"/>
+          <quality offsamples="0"/><headlight diffuse="0.3 0.3 0.3"/></visual>
+  <worldbody>
+    <body euler="0.3 -0.2 0.4">
+      <light directional="true" dir="0 0 -1" diffuse="0.4 0.4 0.4" specular="0.4 0.4 0.4"/>
+    </body>
+    <geom name="floor" type="plane" size="1 1.5 0.25" material="m"/>
+    <geom name="buried" type="box" pos="0.3 -0.2 0" size="0.1 0.1 0.1" rgba="1 1 1 1"/>
+    <camera name="above" pos="0.1 -0.3 2.2" xyaxes="1 0.2 0 -0.2 0.9 0.3" fovy="90"/>
+    <camera name="below" pos="0 0 -1" xyaxes="1 0 0 0 -1 0" fovy="60"/>
+  </worldbody></mujoco>"""
+
+
+@pytest.fixture()
+def small_scene(tmp_path):
+    # A texture of four colours, one corner marked: any flip or shift of it shows.
+    texels = np.zeros((64, 64, 3), np.uint8)
+    texels[:32, :32] = (220, 40, 40)
+    texels[:32, 32:] = (40, 220, 40)
+    texels[32:, :32] = (40, 40, 220)
+    texels[32:, 32:] = (230, 230, 40)
+    texels[:12, :12] = (0, 0, 0)
+    path = tmp_path / "quadrants.png"
+    cv2.imwrite(str(path), cv2.cvtColor(texels, cv2.COLOR_RGB2BGR))
+    model = mujoco.MjModel.from_xml_string(_SMALL_SCENE.format(texture=path))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    painted = CameraRenderer(model, sky=((0.4, 0.6, 0.9), (0.8, 0.8, 0.8)), ground="floor")
-    rendered = CameraRenderer(model, sky=((0.4, 0.6, 0.9), (0.8, 0.8, 0.8)))
+    return model, data
+
+
+def test_painted_ground_on_a_small_scene(small_scene) -> None:
+    # An asymmetric texture with different repeats in u and v, a light on a turned body with
+    # a specular part, a box half under the ground, the plane's edge in view.
+    model, data = small_scene
+    sky = ((0.4, 0.6, 0.9), (0.8, 0.8, 0.8))
+    painted = CameraRenderer(model, sky=sky, ground="floor")
+    rendered = CameraRenderer(model, sky=sky)
     try:
-        rgb, depth = painted.render_rgbd(data, "above", 64, 48)
-        ref_rgb, ref_depth = rendered.render_rgbd(data, "above", 64, 48)
-        # The 2 m plane fills the middle of a 120° view from 1 m; its edge lies inside.
-        seen = depth > 0
-        assert 0 < seen.sum() < depth.size
-        # The two agree but for the plane's outermost pixels (MuJoCo draws it as a grid).
-        inner = cv2.erode(seen.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        disagree = seen != (ref_depth > 0)
-        assert not np.any(disagree & inner) and disagree.sum() < 0.1 * seen.sum()
-        same = ~disagree
-        assert np.abs(rgb.astype(int) - ref_rgb.astype(int))[same].mean() < 2.0
+        rgb, depth = painted.render_rgbd(data, "above", 160, 120)
+        ref_rgb, ref_depth = rendered.render_rgbd(data, "above", 160, 120)
+        geom = rendered.render_segmentation(data, "above", 160, 120)
+        floor = geom == 0
+        assert 0.2 * floor.size < floor.sum() < 0.9 * floor.size  # the edge is in view
+        # Away from the plane's border (MuJoCo draws it as a grid) and the texture's colour
+        # edges (MuJoCo filters the texture), the colours and depths agree.
+        inner = cv2.erode(floor.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        assert np.all(depth[inner] > 0)
         np.testing.assert_allclose(depth[inner], ref_depth[inner], atol=1e-4)
-        # From below the plane is culled: nothing but sky.
-        _, depth = painted.render_rgbd(data, "below", 64, 48)
-        assert np.all(depth == 0.0)
+        edges = cv2.morphologyEx(ref_rgb, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+        flat = inner & (edges.max(axis=2) < 30)
+        assert flat.sum() > 0.5 * inner.sum()
+        error = np.abs(rgb.astype(int) - ref_rgb.astype(int)).max(axis=2)[flat]
+        # (MuJoCo interpolates the specular highlight between grid vertices: a few levels.)
+        assert np.median(error) <= 3 and error.max() <= 15
+        # The buried half of the box stays hidden: the same box pixels, at the same depths.
+        box = geom == 1
+        assert box.sum() > 10
+        np.testing.assert_array_equal(rgb[box], ref_rgb[box])
+        np.testing.assert_array_equal(depth[box], ref_depth[box])
+        # Segmentation still draws the ground.
+        np.testing.assert_array_equal(painted.render_segmentation(data, "above", 160, 120),
+                                      geom)
+        # From below the plane is culled: the sky and the box's buried half, as MuJoCo
+        # shows them (it tints the box through the plane's back face: colours not compared).
+        rgb, depth = painted.render_rgbd(data, "below", 160, 120)
+        ref_rgb, ref_depth = rendered.render_rgbd(data, "below", 160, 120)
+        assert 0 < (depth > 0).sum() < 0.5 * depth.size
+        np.testing.assert_array_equal(depth, ref_depth)
+        np.testing.assert_array_equal(rgb[depth == 0], ref_rgb[depth == 0])
     finally:
         painted.close()
         rendered.close()
@@ -102,6 +142,28 @@ def test_ground_configuration_errors() -> None:
                           ("bare", "texture")]:
         with pytest.raises(ConfigurationError, match=message):
             PaintedGround.from_model(model, name)
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ('rgba="0.2 0.7 0.2 1"', "rgba"),
+    ('material="glowing"', "emission"),
+    ('material="boxed"', "2-D"),
+    ('group="1"', "hidden group"),
+])
+def test_ground_that_would_be_painted_wrong_is_refused(change, message) -> None:
+    xml = f"""<mujoco><asset>
+      <texture name="t" type="2d" builtin="checker" width="8" height="8"/>
+      <texture name="c" type="cube" builtin="checker" width="8" height="8"/>
+      <material name="m" texture="t"/>
+      <material name="glowing" texture="t" emission="0.5"/>
+      <material name="boxed" texture="c"/></asset><worldbody>
+      <light directional="true"/>
+      <geom name="floor" type="plane" size="1 1 0.1" material="m" {change}/>
+    </worldbody></mujoco>"""
+    xml = xml.replace('material="m" material=', "material=")
+    model = mujoco.MjModel.from_xml_string(xml)
+    with pytest.raises(ConfigurationError, match=message):
+        CameraRenderer(model, ground="floor")
 
 
 def test_ground_needs_directional_lights() -> None:

@@ -6,7 +6,11 @@ velocity controller whose secondary task switches between an admittance behaviou
 (autonomous) and a hand-guiding behaviour (the operator leads), driven by perception.
 """
 
-from vendemmia.errors import (
+from vendemmia.kernel_cache import ensure_consistent as _ensure_consistent_kernels
+
+_ensure_consistent_kernels()  # before any compiled kernel is loaded (see kernel_cache)
+
+from vendemmia.errors import (  # noqa: E402
     ConfigurationError,
     InputError,
     SimulationError,

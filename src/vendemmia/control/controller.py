@@ -39,17 +39,11 @@ from numpy.typing import ArrayLike
 from vendemmia.control.assembly import BAD_READING_FIELDS, BASE_NONE, command_from_solution
 from vendemmia.control.config import ControllerConfig
 from vendemmia.control.output import ControlOutput, ControlStatus
-from vendemmia.control.tick_table import (
-    CERTIFIED_OUT,
-    GAZE_LENGTH,
-    PREVIOUS_TWISTS_ADDRESS,
-    QDOT_LENGTH,
-    TickTable,
-    run_tick,
-)
+from vendemmia.control.tick_table import CERTIFIED_OUT, TickTable, run_tick
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.geometry import matrix_to_quat
 from vendemmia.hqp import HierarchicalSolver, Level, LevelStatus
+from vendemmia.robot.compiled_kinematics import HoldsAddresses
 from vendemmia.robot.description import RobotDescription
 from vendemmia.robot.kinematics import Kinematics, Pose
 from vendemmia.tasks.admittance import AdmittanceTask
@@ -86,12 +80,17 @@ def _read_into(field: str, value: object, buffer: FloatArray) -> str | None:
         return f"{field}: expected shape {buffer.shape}, got {shape}"
     try:
         np.copyto(buffer, value, casting="same_kind")
-    except TypeError:
-        return f"{field}: not numeric"
+    except TypeError:  # e.g. an object array of numbers: convert as a list would be
+        if np.iscomplexobj(value):
+            return f"{field}: not real numbers"
+        try:
+            np.copyto(buffer, np.asarray(value, dtype=np.float64))
+        except (TypeError, ValueError):
+            return f"{field}: not numeric"
     return None
 
 
-class SharedController:
+class SharedController(HoldsAddresses):
     """Strict-priority velocity controller with admittance and hand-guiding (Sections II–III).
 
     Args:
@@ -99,6 +98,10 @@ class SharedController:
         description: which joints and sites to use.
         config: gains and period.
         velocity_limits: optional joint velocity limits; default: from the velocity actuators.
+
+    The gains, the limits and the posture's nominal configuration are taken at construction
+    (the compiled tick keeps them in its own buffers). A controller cannot be copied or
+    pickled: build one per process.
     """
 
     def __init__(
@@ -139,7 +142,8 @@ class SharedController:
         self._posture_rows_with_gaze = np.flatnonzero(~self._head_only_joints()).astype(np.int64)
         self._head_site = -1 if kin.head_camera_site_id is None else kin.head_camera_site_id
         # Constant inputs of the compiled assembly (see control.assembly), read once from the
-        # task objects: change the gains through ControllerConfig, not on the tasks.
+        # task objects: the gains, the limits and the posture's nominal configuration are
+        # those at construction (change the gains through ControllerConfig, not the tasks).
         adm = self.admittance
         g = adm.gains
         self._gain_rows = np.array([g.mass, adm.inertia_rate, g.damping, g.stiffness,
@@ -171,9 +175,6 @@ class SharedController:
         self._qdot_command = np.zeros(n)
         self._twists = np.zeros((arms, 6))
         self._bounded = self.posture.bounded.astype(np.int8)
-        # The v_p of Eq. 20 the tick reads: the previous command's twists, or the measured.
-        self._twist_addresses = (self._previous_twists.ctypes.data,
-                                 self._measured_twists.ctypes.data)
         self._table: TickTable | None = None
         self._table_check: object = None
         self._modes: dict[str, ArmMode] = dict.fromkeys(self.arm_names, ArmMode.AUTONOMOUS)
@@ -215,7 +216,9 @@ class SharedController:
             "dof_index": kin.dof_index, "site_xpos": kin.site_xpos,
             "site_xmat": kin.site_xmat, "tcp_sites": kin.tcp_site_ids,
             "wrenches": self._wrenches, "qdot": self._qdot,
-            "previous_twists": self._previous_twists, "hand_guided": self._hand_guided,
+            # v_p of Eq. 20: the previous command's twists, or J q̇ from a measured q̇.
+            "previous_twists": (self._previous_twists, self._measured_twists),
+            "hand_guided": self._hand_guided,
             "targets": self._packed_targets, "gaze_target": self._gaze,
             "gains": self._gain_rows, "limits": self._limit_rows,
             "nominal": self.posture.nominal, "bounded": self._bounded,
@@ -227,8 +230,7 @@ class SharedController:
             "guess": check.guess, "x_levels": check.x_levels, "norms2": check.norms2,
             "qdot_command": self._qdot_command, "twists": self._twists,
         }
-        self._table = TickTable(buffers, kin.model_address, kin.data_address,
-                                self._head_site)
+        self._table = TickTable(buffers, kin.model, kin.data, self._head_site)
         self._table_check = check
         return self._table
 
@@ -391,13 +393,11 @@ class SharedController:
         if table is None or solver.check_buffers(len(_LEVEL_NAMES)) is not self._table_check:
             table = self._tick_table()
         cells = table.table
-        if qdot is None:
-            cells[QDOT_LENGTH] = 0
-            cells[PREVIOUS_TWISTS_ADDRESS] = self._twist_addresses[0]
-        else:
-            cells[QDOT_LENGTH] = self.n
-            cells[PREVIOUS_TWISTS_ADDRESS] = self._twist_addresses[1]
-        cells[GAZE_LENGTH] = 3 if gaze_target is not None and self._head_site >= 0 else 0
+        measured = qdot is not None
+        table.set_length("qdot", self.n if measured else 0)
+        table.use("previous_twists", 1 if measured else 0)
+        table.set_length("gaze_target",
+                         3 if gaze_target is not None and self._head_site >= 0 else 0)
         start = perf_counter()
         m = run_tick(cells, solver.regularization, solver.hold_tolerance)
         elapsed = perf_counter() - start

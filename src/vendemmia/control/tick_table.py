@@ -9,16 +9,21 @@ compiled code from it: one argument to check instead of forty.
 Layout: entry ``k`` of the table is ``(address, rows, columns)`` of buffer ``k`` of
 :data:`BUFFERS` (columns unused for 1-D buffers), followed by the scalar slots of
 :data:`SCALARS`. Two 1-D buffers have a length that changes from tick to tick: the measured
-joint velocities and the gaze point, absent (length 0) when not given. A buffer whose
-address would change (the solver's check buffers after a reset) means a new table.
+joint velocities and the gaze point, absent (length 0) when not given (:meth:`TickTable.
+set_length`); one entry, the previous TCP twists, points at one of two buffers
+(:meth:`TickTable.use`). A buffer that would move (the solver's check buffers after a
+reset) means a new table.
 
-The owner keeps every buffer alive and in place for the table's lifetime.
+A :class:`TickTable` keeps alive every buffer it points to, and the MuJoCo model and data
+whose addresses it holds. The owner must not resize them; a copy of the owner would point at
+the original's buffers, so the controller refuses to be copied.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
+import mujoco
 import numba as nb
 import numpy as np
 from numba import types
@@ -72,11 +77,13 @@ BUFFERS: tuple[tuple[str, type, int], ...] = (
 SCALARS = ("model", "data", "head_site", "rows_out", "certified_out")
 _ENTRY = {name: k for k, (name, _, _) in enumerate(BUFFERS)}
 _SCALAR = {name: 3 * len(BUFFERS) + k for k, name in enumerate(SCALARS)}
-QDOT_LENGTH = 3 * _ENTRY["qdot"] + 1
-GAZE_LENGTH = 3 * _ENTRY["gaze_target"] + 1
-PREVIOUS_TWISTS_ADDRESS = 3 * _ENTRY["previous_twists"]
 ROWS_OUT = _SCALAR["rows_out"]
 CERTIFIED_OUT = _SCALAR["certified_out"]
+# Positions run_tick reads (compile-time constants: derived here from BUFFERS).
+_S = 3 * len(BUFFERS)
+_HAND_GUIDED = 3 * _ENTRY["hand_guided"]
+_BOUNDED = 3 * _ENTRY["bounded"]
+_GUESS = 3 * _ENTRY["guess"]
 
 
 def _pointer_intrinsic(element: types.Type):  # type: ignore[no-untyped-def]
@@ -121,23 +128,24 @@ def run_tick(table: np.ndarray, regularization: float, hold_tolerance: float) ->
     """:func:`~vendemmia.control.assembly.assemble_and_check` on the buffers of ``table``;
     writes its two results into the table's result slots and returns the first (the rows of
     the hierarchy, or a negative error code)."""
-    s = 3 * 37  # the scalar slots (3 · len(BUFFERS)); entries as numbered in BUFFERS
+    s = _S  # the scalar slots; the buffers as numbered in BUFFERS
     m, done = assemble_and_check(
         _vector_f64(table, 0), table[s], table[s + 1], _vector_f64(table, 1),
         _vector_i64(table, 2), _vector_i64(table, 3), _matrix_f64(table, 4),
         _vector_i64(table, 5), _matrix_f64(table, 6), _matrix_f64(table, 7),
         _vector_i64(table, 8), table[s + 2], _matrix_f64(table, 9), _vector_f64(table, 10),
-        _matrix_f64(table, 11), nb.carray(_i8(table[36]), (table[37],)),
+        _matrix_f64(table, 11), nb.carray(_i8(table[_HAND_GUIDED]), (table[_HAND_GUIDED + 1],)),
         _matrix_f64(table, 13), _vector_f64(table, 14), _matrix_f64(table, 15),
         _matrix_f64(table, 16), _vector_f64(table, 17),
-        nb.carray(_i8(table[54]), (table[55],)), _vector_i64(table, 19),
+        nb.carray(_i8(table[_BOUNDED]), (table[_BOUNDED + 1],)), _vector_i64(table, 19),
         _vector_f64(table, 20), _vector_i64(table, 21), _vector_i64(table, 22),
         _matrix_f64(table, 23), _matrix_f64(table, 24), _matrix_f64(table, 25),
         _vector_f64(table, 26), _matrix_f64(table, 27), _matrix_f64(table, 28),
         _vector_i64(table, 29), _vector_f64(table, 30), _vector_f64(table, 31),
         regularization, hold_tolerance,
-        nb.carray(_i8(table[96]), (table[97], table[98])), _matrix_f64(table, 33),
-        _matrix_f64(table, 34), _vector_f64(table, 35), _matrix_f64(table, 36),
+        nb.carray(_i8(table[_GUESS]), (table[_GUESS + 1], table[_GUESS + 2])),
+        _matrix_f64(table, 33), _matrix_f64(table, 34), _vector_f64(table, 35),
+        _matrix_f64(table, 36),
     )
     table[s + 3] = m
     table[s + 4] = done
@@ -149,39 +157,56 @@ class TickTable:
 
     Args:
         buffers: every name of :data:`BUFFERS` to a C-contiguous array of its dtype and
-            number of dimensions.
-        model, data: the addresses of the MuJoCo model and data the kinematics uses.
+            number of dimensions, or to a tuple of such arrays of the same shape that the
+            entry may point to in turn (the first at the start, see :meth:`use`).
+        model, data: the MuJoCo model and data the kinematics uses (kept alive here).
         head_site: the head camera's site id, −1 for none.
 
     Raises:
         ConfigurationError: a buffer is missing or of the wrong kind.
     """
 
-    def __init__(self, buffers: Mapping[str, np.ndarray], model: int, data: int,
-                 head_site: int) -> None:
+    def __init__(self, buffers: Mapping[str, np.ndarray | tuple[np.ndarray, ...]],
+                 model: mujoco.MjModel, data: mujoco.MjData, head_site: int) -> None:
         table = np.zeros(3 * len(BUFFERS) + len(SCALARS), dtype=np.int64)
-        kept = []
+        choices: list[tuple[np.ndarray, ...]] = []
         for k, (name, dtype, ndim) in enumerate(BUFFERS):
-            array = buffers.get(name)
-            if (
-                not isinstance(array, np.ndarray) or array.dtype != dtype
-                or array.ndim != ndim or not array.flags.c_contiguous
-            ):
-                raise ConfigurationError(
-                    f"tick table: buffer {name!r} must be a C-contiguous {ndim}-D "
-                    f"{np.dtype(dtype).name} array"
-                )
-            table[3 * k] = array.ctypes.data
-            table[3 * k + 1] = array.shape[0]
-            table[3 * k + 2] = array.shape[1] if ndim == 2 else 0
-            kept.append(array)
-        table[_SCALAR["model"]] = model
-        table[_SCALAR["data"]] = data
+            given = buffers.get(name)
+            arrays = given if isinstance(given, tuple) else (given,)
+            for array in arrays:
+                if (
+                    not isinstance(array, np.ndarray) or array.dtype != dtype
+                    or array.ndim != ndim or not array.flags.c_contiguous
+                    or not array.flags.writeable or array.shape != arrays[0].shape
+                ):
+                    raise ConfigurationError(
+                        f"tick table: buffer {name!r} must be a writeable C-contiguous "
+                        f"{ndim}-D {np.dtype(dtype).name} array (of one shape)"
+                    )
+            table[3 * k] = arrays[0].ctypes.data
+            table[3 * k + 1] = arrays[0].shape[0]
+            table[3 * k + 2] = arrays[0].shape[1] if ndim == 2 else 0
+            choices.append(tuple(arrays))
+        table[_SCALAR["model"]] = int(model._address)
+        table[_SCALAR["data"]] = int(data._address)
         table[_SCALAR["head_site"]] = head_site
         self.table = table
-        self._buffers = tuple(kept)  # alive and in place as long as the table
+        self._choices = tuple(choices)  # alive as long as the table
+        self._addresses = tuple(tuple(a.ctypes.data for a in c) for c in choices)
+        self._mujoco = (model, data)
 
-    def buffer(self, name: str) -> np.ndarray:
-        """The buffer ``name`` the table points to."""
-        return self._buffers[_ENTRY[name]]
+    def buffer(self, name: str, choice: int = 0) -> np.ndarray:
+        """The buffer ``name`` (its ``choice``-th array when it has several)."""
+        return self._choices[_ENTRY[name]][choice]
 
+    def use(self, name: str, choice: int) -> None:
+        """Point entry ``name`` at its ``choice``-th array."""
+        k = _ENTRY[name]
+        self.table[3 * k] = self._addresses[k][choice]
+
+    def set_length(self, name: str, length: int) -> None:
+        """Give the 1-D entry ``name`` the length ``length`` (0: absent; at most its own)."""
+        k = _ENTRY[name]
+        if BUFFERS[k][2] != 1 or not 0 <= length <= self._choices[k][0].shape[0]:
+            raise ConfigurationError(f"tick table: {name!r} cannot have length {length}")
+        self.table[3 * k + 1] = length

@@ -185,14 +185,28 @@ class WrenchProcessor:
         tcp_position: FloatArray,
         out: FloatArray,
     ) -> None:
-        """:meth:`process` with the sensor's 4×4 world pose, writing h into ``out`` (6,):
-        the form a control loop calls every tick (float64 arrays, no copies)."""
+        """:meth:`process` with the sensor's 4×4 world pose, writing h into ``out``, a
+        writeable C-contiguous float64 (6,) array: the form a control loop calls every tick
+        (float64 C-contiguous inputs are read in place).
+
+        Raises:
+            InputError: an argument of the wrong shape, or ``out`` of the wrong kind.
+        """
+        if not (out.__class__ is np.ndarray and out.shape == (6,) and out.dtype is _FLOAT64
+                and out.flags.c_contiguous and out.flags.writeable):
+            raise InputError("out", "expected a writeable C-contiguous float64 (6,) array")
+        f, t, pose, tcp = (_plain(force), _plain(torque), _plain(sensor_to_world),
+                           _plain(tcp_position))
+        for field, value, shape in (("force", f, (3,)), ("torque", t, (3,)),
+                                    ("sensor_to_world", pose, (4, 4)),
+                                    ("tcp_position", tcp, (3,))):
+            if value.shape != shape:
+                raise InputError(field, f"expected shape {shape}, got {value.shape}")
         first = self._filtered is None
         if first:
             self._filtered = np.empty(6)
         _wrench_from_pose_into(
-            _plain(force), _plain(torque), _plain(sensor_to_world), _plain(tcp_position),
-            self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias,
+            f, t, pose, tcp, self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias,
             self._payload_force, self._payload_moment_arm, self._filtered,
             1.0 if first else self._alpha, out,
         )

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from vendemmia.errors import ConfigurationError
+from vendemmia.robot.compiled_kinematics import HoldsAddresses
 from vendemmia.robot.description import RobotDescription
 from vendemmia.validation import FloatArray, as_vector
 
@@ -67,7 +68,7 @@ def _velocity_limits_from_actuators(
     return lower, upper
 
 
-class Kinematics:
+class Kinematics(HoldsAddresses):
     """Site poses and Jacobians for the controlled joints of an MJCF model.
 
     Args:

@@ -1,19 +1,26 @@
 """The background of an RGB-D frame painted after rendering: the sky and the ground plane.
 
 On the software rasteriser the two largest surfaces of the vineyard scene, MuJoCo's sky box
-and its textured ground plane, cost ≈ 5 ms and ≈ 4–5 ms of a 640×480 frame. Both are simple
-enough to draw exactly per pixel once the scene has been rasterised without them: every pixel
-the rasteriser left empty looks along a ray that either meets the ground plane (within its
-extent) or the sky.
+and its textured ground plane, cost several milliseconds of a 640×480 frame (2.5–6 ms
+together, depending on the machine's load). Both are simple enough to draw exactly per pixel
+once the scene has been rasterised without them: a pixel whose ray meets the ground plane
+(within its extent, from above, before anything the rasteriser drew) shows the ground; a
+pixel the rasteriser left empty and whose ray misses the ground shows the sky.
 
 - **Sky**: the vertical gradient ``bottom + (top − bottom) · (0.5 + 0.45 sin e)``, e the
-  elevation of the pixel's ray (MuJoCo's ``gradient`` sky box, fitted: within 2 of 255 grey
-  levels, 0.5 on average).
+  elevation of the pixel's ray (MuJoCo's ``gradient`` sky box, fitted: within 1–2 of 255
+  grey levels, 0.5 on average).
 - **Ground**: a finite plane with a 2-D texture, lit as OpenGL's fixed pipeline lights it in
-  MuJoCo: texel · min(1, rgb · (Σ ambient + Σ diffuse · max(0, n · l))), summed over the
-  model's directional lights and the headlight (which shines along the camera's forward
-  axis). Specular highlights (≤ 0.05 · specular of the sun on this scene) and texture
-  mipmapping are left out. Its depth is the exact ray–plane intersection.
+  MuJoCo, per pixel: texel · min(1, rgb · (Σ ambient + Σ diffuse · max(0, n · l)) +
+  Σ specular · s · max(0, n · h)^(128 σ)), summed over the model's directional lights
+  (their world directions at this frame) and the headlight (which shines along the
+  camera's forward axis), with the material's rgb, specular s and shininess σ, and h the
+  half-vector between the light and the direction to the camera (a local viewer); the
+  cameras draw no shadows. MuJoCo lights the plane per vertex of a grid and filters the
+  texture; here the nearest texel is taken and the light computed at every pixel. Its depth
+  is the exact ray–plane intersection at the pixel's centre (with multisampling,
+  ``offsamples > 0``, MuJoCo's depth comes from one sample off the centre, a fraction of a
+  pixel away).
 
 :func:`finish_rgbd_into` turns the raw OpenGL buffers into the frame: rows flipped to top-down,
 the depth buffer converted to metric z-depth (0 where nothing is seen), and the background
@@ -34,6 +41,11 @@ from vendemmia.validation import FloatArray
 
 # Where a textured material keeps its colour texture (mjtTextureRole.mjTEXROLE_RGB).
 _RGB_ROLE = 1
+# A geom's rgba when none is given: MuJoCo then colours it with its material's.
+_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
+# Rendered geometry counts as under the ground when the plane is nearer by this fraction
+# (a margin over the depth buffer's rounding where a body touches the ground).
+_UNDER_GROUND = 1e-4
 
 
 @dataclass(frozen=True)
@@ -64,9 +76,12 @@ class PaintedGround:
         texture: (H, W, 3) uint8 texels, row 0 at the texture's v = 1.
         albedo: (3,) the material's rgb.
         ambient: (3,) summed ambient light (lights and headlight).
-        light_directions: (L, 3) unit directions the directional lights travel in.
+        lights: ids of the active lights (all directional).
         light_diffuse: (L, 3) their diffuse colours.
+        light_specular: (L, 3) their specular colours times the material's specular.
         headlight_diffuse: (3,) the headlight's diffuse colour (0 when it is off).
+        headlight_specular: (3,) its specular colour times the material's specular.
+        shininess: the specular exponent, 128 × the material's shininess.
     """
 
     geom: int
@@ -77,14 +92,18 @@ class PaintedGround:
     texture: NDArray[np.uint8]
     albedo: FloatArray
     ambient: FloatArray
-    light_directions: FloatArray
+    lights: NDArray[np.int64]
     light_diffuse: FloatArray
+    light_specular: FloatArray
     headlight_diffuse: FloatArray
+    headlight_specular: FloatArray
+    shininess: float
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, name: str) -> PaintedGround:
-        """The plane geom ``name`` of ``model``, which must be a finite textured plane on the
-        world body, lit only by directional lights without shadows.
+        """The plane geom ``name`` of ``model``, which must be a finite plane on the world
+        body with a material and a 2-D texture (no emission, colour from the material), lit
+        only by directional lights.
 
         Raises:
             ConfigurationError: naming what makes the plane impossible to paint.
@@ -103,8 +122,15 @@ class PaintedGround:
         texture_id = int(model.mat_texid[material, _RGB_ROLE]) if material >= 0 else -1
         if texture_id < 0:
             raise ConfigurationError(f"ground: plane {name!r} needs a material with a texture")
+        if model.tex_type[texture_id] != mujoco.mjtTexture.mjTEXTURE_2D:
+            raise ConfigurationError(f"ground: plane {name!r}: its texture is not 2-D")
         if model.mat_texuniform[material]:
             raise ConfigurationError(f"ground: plane {name!r}: texuniform is not supported")
+        if model.mat_emission[material] != 0.0:
+            raise ConfigurationError(f"ground: plane {name!r}: emission is not supported")
+        if not np.allclose(model.geom_rgba[geom], _DEFAULT_RGBA):
+            # MuJoCo then colours the geom with its own rgba instead of the material's.
+            raise ConfigurationError(f"ground: plane {name!r}: a geom rgba is not supported")
         h, w, c = (int(model.tex_height[texture_id]), int(model.tex_width[texture_id]),
                    int(model.tex_nchannel[texture_id]))
         start = int(model.tex_adr[texture_id])
@@ -115,8 +141,6 @@ class PaintedGround:
             if model.light_type[light] != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL:
                 raise ConfigurationError("ground: painting needs directional lights only")
         on = np.asarray(model.light_active, dtype=bool)
-        directions = np.array(model.light_dir[on], dtype=np.float64).reshape(-1, 3)
-        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
         head = model.vis.headlight
         head_on = bool(head.active)
         ambient = np.array(model.light_ambient[on], dtype=np.float64).sum(axis=0).reshape(3)
@@ -124,6 +148,7 @@ class PaintedGround:
             ambient = ambient + np.asarray(head.ambient, dtype=np.float64)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(model.geom_quat[geom], dtype=np.float64))
+        specular = float(model.mat_specular[material])
         return cls(
             geom=int(geom),
             origin=np.array(model.geom_pos[geom], dtype=np.float64),
@@ -133,21 +158,39 @@ class PaintedGround:
             texture=np.ascontiguousarray(texels[:, :, :3], dtype=np.uint8),
             albedo=np.array(model.mat_rgba[material, :3], dtype=np.float64),
             ambient=ambient,
-            light_directions=directions,
+            lights=np.flatnonzero(on).astype(np.int64),
             light_diffuse=np.array(model.light_diffuse[on], dtype=np.float64).reshape(-1, 3),
+            light_specular=specular * np.array(model.light_specular[on],
+                                               dtype=np.float64).reshape(-1, 3),
             headlight_diffuse=(np.asarray(head.diffuse, dtype=np.float64) if head_on
                                else np.zeros(3)),
+            headlight_specular=(specular * np.asarray(head.specular, dtype=np.float64)
+                                if head_on else np.zeros(3)),
+            shininess=128.0 * float(model.mat_shininess[material]),
         )
 
-    def light(self, camera_forward: FloatArray) -> FloatArray:
-        """(3,) lit colour factor of the ground, clamped to 1, for a camera looking along the
-        unit world vector ``camera_forward`` (the headlight's direction)."""
+    def light(self, data: mujoco.MjData, camera_forward: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The ground's lighting with the lights where ``data`` has them, for a camera
+        looking along the unit world vector ``camera_forward`` (the headlight's direction):
+        (3,) the ambient and diffuse colour factor, rgb · (Σ ambient + Σ diffuse · n · l),
+        unclamped; (S, 3) unit world directions towards the lights with a specular part, the
+        headlight's included; (S, 3) those specular colours (times the material's)."""
         normal = self.axes[2]
         total = self.ambient.copy()
-        for direction, diffuse in zip(self.light_directions, self.light_diffuse, strict=True):
+        towards = [-camera_forward]
+        specular = [self.headlight_specular]
+        for light, diffuse, shine in zip(self.lights, self.light_diffuse, self.light_specular,
+                                         strict=True):
+            direction = data.light_xdir[light]  # unit, the way the light travels, world
             total += diffuse * max(0.0, -float(normal @ direction))
+            towards.append(-direction)
+            specular.append(shine)
         total += self.headlight_diffuse * max(0.0, -float(normal @ camera_forward))
-        return np.minimum(self.albedo * total, 1.0)
+        shiny = [k for k, colour in enumerate(specular) if np.any(colour > 0.0)]
+        return (self.albedo * total,
+                np.array([towards[k] for k in shiny], dtype=np.float64).reshape(-1, 3),
+                np.array([specular[k] for k in shiny], dtype=np.float64).reshape(-1, 3))
 
 
 @nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
@@ -159,7 +202,8 @@ def finish_rgbd_into(
     ground_origin: NDArray[np.float64], ground_axes: NDArray[np.float64],
     ground_half: NDArray[np.float64], ground_repeat: NDArray[np.float64],
     texture: NDArray[np.uint8], ground_light: NDArray[np.float64],
-    rgb: NDArray[np.uint8], depth: NDArray[np.float32],
+    specular_towards: NDArray[np.float64], specular_colours: NDArray[np.float64],
+    shininess: float, rgb: NDArray[np.uint8], depth: NDArray[np.float32],
 ) -> None:
     """The frame from OpenGL's bottom-up buffers (module docstring).
 
@@ -167,9 +211,12 @@ def finish_rgbd_into(
     background, anything else becomes the z-depth ``near·far / (far − d·(far − near))`` (m),
     in float32 like the buffer. ``rotation`` maps the optical frame (x right, y down, z
     forward) to the world and ``position`` is the camera's centre; ``fx, fy, cx, cy`` are the
-    intrinsics (pixel centres at integer coordinates). Background pixels whose ray meets the
-    ground within its extent get its colour and depth; the others get the sky's colour if
-    ``paint_sky`` (else they keep the rendered colour) and depth 0.
+    intrinsics (pixel centres at integer coordinates). A pixel whose ray meets the ground
+    within its extent, from above, and nearer than what was rendered there (if anything)
+    gets the ground's colour (``ground_light`` the ambient and diffuse factor; the specular
+    lights' directions, colours and exponent, see :meth:`PaintedGround.light`) and depth;
+    the other background pixels get the sky's colour if ``paint_sky`` (else they keep the
+    rendered colour) and depth 0.
     """
     h, w = raw_depth.shape
     th, tw = texture.shape[0], texture.shape[1]
@@ -208,7 +255,10 @@ def finish_rgbd_into(
     for a in range(th):
         for b in range(tw):
             for c in range(3):
-                lit[a * tw + b, c] = np.uint8(min(255.0, texture[a, b, c] * ground_light[c] + 0.5))
+                factor = min(1.0, ground_light[c])
+                lit[a * tw + b, c] = np.uint8(min(255.0, texture[a, b, c] * factor + 0.5))
+    shiny = specular_towards.shape[0]
+    flat_texture = texture.reshape(th * tw, texture.shape[2])
     draw_ground = paint_ground and height < 0.0
     flat_in = raw_rgb.reshape(h, 3 * w)
     flat_out = rgb.reshape(h, 3 * w)
@@ -230,8 +280,8 @@ def finish_rgbd_into(
             far_away = d > cut
             background += far_away
             depth_out[j] = np.float32(0.0) if far_away else nf / (farf - d * span)
-        if background == 0 or not (draw_ground or paint_sky):
-            continue
+        if not draw_ground and (background == 0 or not paint_sky):
+            continue  # (the ground can hide rendered geometry: below it)
         v = (i - cy) / fy
         b0 = rotation[0, 1] * v + rotation[0, 2]
         b1 = rotation[1, 1] * v + rotation[1, 2]
@@ -258,16 +308,44 @@ def finish_rgbd_into(
             texel[j] = row * tw + col if on else -1
             ground_z[j] = t
             sin_e[j] = (rotation[2, 0] * u + b2) / np.sqrt(u * u + v2)
+        shallower = np.float32(1.0 - _UNDER_GROUND)
         for j in range(w):
-            if depth_in[j] <= cut:
-                continue
+            empty = depth_in[j] > cut
             k = texel[j]
-            if k >= 0:
-                row_out[j, 0] = lit[k, 0]
-                row_out[j, 1] = lit[k, 1]
-                row_out[j, 2] = lit[k, 2]
+            if k >= 0 and (empty or ground_z[j] < shallower * depth_out[j]):
                 depth_out[j] = ground_z[j]
-            elif paint_sky:
+                if shiny == 0:
+                    row_out[j, 0] = lit[k, 0]
+                    row_out[j, 1] = lit[k, 1]
+                    row_out[j, 2] = lit[k, 2]
+                    continue
+                # Specular with a local viewer: h = (l + e)/‖l + e‖, e = −r/‖r‖ (to the eye).
+                u = us[j]
+                r0 = rotation[0, 0] * u + b0
+                r1 = rotation[1, 0] * u + b1
+                r2 = rotation[2, 0] * u + b2
+                inverse = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                e0 = -r0 * inverse
+                e1 = -r1 * inverse
+                e2 = -r2 * inverse
+                s0 = ground_light[0]
+                s1 = ground_light[1]
+                s2 = ground_light[2]
+                for q in range(shiny):
+                    h0 = specular_towards[q, 0] + e0
+                    h1 = specular_towards[q, 1] + e1
+                    h2 = specular_towards[q, 2] + e2
+                    cosine = (normal[0] * h0 + normal[1] * h1 + normal[2] * h2) / np.sqrt(
+                        h0 * h0 + h1 * h1 + h2 * h2)
+                    if cosine > 0.0:
+                        power = cosine**shininess
+                        s0 += specular_colours[q, 0] * power
+                        s1 += specular_colours[q, 1] * power
+                        s2 += specular_colours[q, 2] * power
+                row_out[j, 0] = np.uint8(min(255.0, flat_texture[k, 0] * min(1.0, s0) + 0.5))
+                row_out[j, 1] = np.uint8(min(255.0, flat_texture[k, 1] * min(1.0, s1) + 0.5))
+                row_out[j, 2] = np.uint8(min(255.0, flat_texture[k, 2] * min(1.0, s2) + 0.5))
+            elif empty and paint_sky:
                 for c in range(3):
                     value = sky_base[c] + sky_slope[c] * sin_e[j] + 0.5
                     row_out[j, c] = np.uint8(min(255.0, max(0.0, value)))

@@ -40,6 +40,7 @@ MJ_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
 _NO_COLOUR = np.zeros(3)
 _NO_AXES = np.eye(3)
 _NO_TEXTURE = np.zeros((1, 1, 3), dtype=np.uint8)
+_NO_LIGHTS = np.zeros((0, 3))
 
 
 def _gl_context_class() -> type:
@@ -82,15 +83,17 @@ class CameraRenderer:
         """``sky``: (top, bottom) RGB in [0, 1] of the model's gradient sky box, to paint the
         sky instead of rendering it; ``ground``: the name of a textured plane geom to paint
         instead of rendering it (see the module docstring). None renders them."""
+        self._targets: dict[tuple[int, int], _Target] = {}  # first: close() must work
         self._model = model
         self._hidden = tuple(hidden_groups)
         self._sky = None if sky is None else SkyGradient.from_colors(sky[0], sky[1])
         self._ground = None if ground is None else PaintedGround.from_model(model, ground)
+        if self._ground is not None and int(model.geom_group[self._ground.geom]) in self._hidden:
+            raise ConfigurationError(f"ground: geom {ground!r} is in a hidden group")
         self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._targets: dict[tuple[int, int], _Target] = {}
         self._gl_class: type | None = None
         extent = model.stat.extent
         self._znear = float(model.vis.map.znear * extent)
@@ -180,31 +183,28 @@ class CameraRenderer:
             for g in groups:
                 option.geomgroup[g] = 1
         option.sitegroup[:] = 0
-        ground = None if segmentation else self._ground
-        if ground is None:
-            mujoco.mjv_updateScene(
-                self._model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
-                self._scene,
-            )
-        else:  # a geom without material and of zero alpha is left out of the scene
-            model = self._model
-            material = int(model.geom_matid[ground.geom])
-            alpha = float(model.geom_rgba[ground.geom, 3])
-            model.geom_matid[ground.geom] = -1
-            model.geom_rgba[ground.geom, 3] = 0.0
-            try:
-                mujoco.mjv_updateScene(
-                    model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
-                    self._scene,
-                )
-            finally:
-                model.geom_matid[ground.geom] = material
-                model.geom_rgba[ground.geom, 3] = alpha
+        mujoco.mjv_updateScene(
+            self._model, data, option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
+        )
+        if self._ground is not None and not segmentation:
+            self._collapse_ground(self._ground.geom)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = not segmentation and self._sky is None
+
+    def _collapse_ground(self, geom: int) -> None:
+        """Shrink the painted ground's entry of this renderer's scene to nothing, far below:
+        the rasteriser then skips it (the model itself is left alone)."""
+        scene = self._scene
+        for i in range(scene.ngeom):  # the ground is a world geom: among the first
+            entry = scene.geoms[i]
+            if entry.objtype == mujoco.mjtObj.mjOBJ_GEOM and entry.objid == geom:
+                entry.size[:] = (1e-9, 1e-9, 1.0)
+                entry.pos[:] = (0.0, 0.0, -1e9)
+                return
 
     def render_rgbd(
         self, data: mujoco.MjData, camera: str, width: int, height: int
@@ -219,7 +219,10 @@ class CameraRenderer:
         k = CameraIntrinsics.from_fovy(width, height, float(self._model.cam_fovy[cam]))
         rotation = data.cam_xmat[cam].reshape(3, 3) @ MJ_TO_OPTICAL  # optical frame → world
         sky, ground = self._sky, self._ground
-        light = _NO_COLOUR if ground is None else ground.light(rotation[:, 2])
+        if ground is None:
+            light, towards, shine = _NO_COLOUR, _NO_LIGHTS, _NO_LIGHTS
+        else:
+            light, towards, shine = ground.light(data, rotation[:, 2])
         rgb = np.empty((height, width, 3), dtype=np.uint8)
         z = np.empty((height, width), dtype=np.float32)
         near, far = self._znear, self._zfar
@@ -236,7 +239,7 @@ class CameraRenderer:
             _NO_COLOUR[:2] if ground is None else ground.half_size,
             _NO_COLOUR[:2] if ground is None else ground.repeat,
             _NO_TEXTURE if ground is None else ground.texture,
-            light, rgb, z,
+            light, towards, shine, 0.0 if ground is None else ground.shininess, rgb, z,
         )
         return rgb, z
 
