@@ -153,3 +153,19 @@ def test_controller_refuses_to_be_copied(farming_model, farming_description) -> 
             make(ctrl)
         with pytest.raises(TypeError, match="Kinematics"):
             make(ctrl.kinematics)
+
+
+def test_table_follows_the_inputs_from_tick_to_tick(farming_model, farming_description):
+    ctrl = SharedController(farming_model, farming_description)
+    q = ctrl.kinematics.nominal_posture
+    ctrl.reset(q)
+    names = [name for name, _, _ in BUFFERS]
+    gaze = np.array([1.0, 0.1, 1.2])
+    for qdot, target in [(np.zeros(21), gaze), (None, gaze), (None, None), (np.zeros(21), None),
+                         (np.zeros(21), gaze)]:
+        _run(ctrl, q, qdot=qdot, gaze_target=target)
+        cells = ctrl._table.table
+        assert cells[3 * names.index("qdot") + 1] == (0 if qdot is None else 21)
+        assert cells[3 * names.index("gaze_target") + 1] == (0 if target is None else 3)
+        previous = ctrl._previous_twists if qdot is None else ctrl._measured_twists
+        assert cells[3 * names.index("previous_twists")] == previous.ctypes.data

@@ -232,6 +232,7 @@ class SharedController(HoldsAddresses):
         }
         self._table = TickTable(buffers, kin.model, kin.data, self._head_site)
         self._table_check = check
+        self._table_layout: tuple[bool, bool] | None = None  # (q̇ measured, gaze) set in it
         return self._table
 
     @property
@@ -393,11 +394,13 @@ class SharedController(HoldsAddresses):
         if table is None or solver.check_buffers(len(_LEVEL_NAMES)) is not self._table_check:
             table = self._tick_table()
         cells = table.table
-        measured = qdot is not None
-        table.set_length("qdot", self.n if measured else 0)
-        table.use("previous_twists", 1 if measured else 0)
-        table.set_length("gaze_target",
-                         3 if gaze_target is not None and self._head_site >= 0 else 0)
+        layout = (qdot is not None, gaze_target is not None and self._head_site >= 0)
+        if layout != self._table_layout:  # (a tick's inputs are most often those of the last)
+            measured, gaze = layout
+            table.set_length("qdot", self.n if measured else 0)
+            table.use("previous_twists", 1 if measured else 0)
+            table.set_length("gaze_target", 3 if gaze else 0)
+            self._table_layout = layout
         start = perf_counter()
         m = run_tick(cells, solver.regularization, solver.hold_tolerance)
         elapsed = perf_counter() - start
