@@ -4,7 +4,8 @@ milliseconds per RGB-D frame at 640×480 and 320×240 (``vendemmia bench sim``).
 Figures are medians over ``repeats`` runs. ``physics_rtf`` is the world's ``step`` (MuJoCo
 step, grasp/cut logic, sensor readout, state) with a zero command; ``mujoco_rtf`` is bare
 ``mj_step``; ``control_loop_rtf`` adds the caller's control tick (state → command) to every
-step; ``rgbd_ms_*`` include the depth noise model.
+step; ``rgbd_ms_*`` are medians over ``repeats × frames`` frames timed one by one, the depth
+noise model included (``rgbd_clean_ms_*`` without it).
 """
 
 from __future__ import annotations
@@ -75,19 +76,14 @@ def run_sim_benchmark(
 
     for width, height in ((640, 480), (320, 240)):
         sim.render("head_camera", width, height)  # warm-up: context creation
-        samples = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(frames):
-                sim.render("head_camera", width, height)
-            samples.append((time.perf_counter() - t0) / frames)
-        out[f"rgbd_ms_{width}x{height}"] = statistics.median(samples) * 1e3
-        samples = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(frames):
-                sim.render("head_camera", width, height, noise=False)
-            samples.append((time.perf_counter() - t0) / frames)
-        out[f"rgbd_clean_ms_{width}x{height}"] = statistics.median(samples) * 1e3
+        for noise, key in ((True, "rgbd_ms"), (False, "rgbd_clean_ms")):
+            # Every frame timed on its own: the median of all of them, so that a burst of
+            # load on the shared machine moves it less than it would a mean.
+            samples = []
+            for _ in range(repeats * frames):
+                t0 = time.perf_counter()
+                sim.render("head_camera", width, height, noise=noise)
+                samples.append(time.perf_counter() - t0)
+            out[f"{key}_{width}x{height}"] = statistics.median(samples) * 1e3
     sim.close()
     return out

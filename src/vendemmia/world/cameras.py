@@ -14,7 +14,9 @@ optical axis). Background (the sky box and the far plane) becomes 0 (invalid).
 Background: with ``sky=(top, bottom)`` colours the RGB-D renders leave MuJoCo's sky box out,
 and with ``ground="name"`` its textured ground plane too; both are painted per pixel after
 rasterisation (:mod:`vendemmia.world.background`), which on the software rasteriser saves
-≈ 5 ms and ≈ 4 ms of a 640×480 frame. Segmentation renders draw the ground as usual.
+several milliseconds of a 640×480 frame. The painted ground's entry of the renderer's own
+scene is shrunk to nothing after each scene update (the model is not touched); segmentation
+renders draw the ground as usual.
 """
 
 from __future__ import annotations
