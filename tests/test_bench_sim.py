@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from vendemmia.bench.sim import harvest_control_tick
 from vendemmia.world.benchmark import run_sim_benchmark
 from vendemmia.world.simulation import VineyardSim
@@ -26,15 +28,25 @@ def test_short_benchmark_gives_consistent_figures():
         assert math.isclose(figures[rtf] * figures[step] * 1e-6, figures["dt"], rel_tol=1e-9)
 
 
-def test_harvest_tick_holds_the_arms():
-    # The benchmark's tick is a real controller: holding its pose, the TCPs stay put.
+def test_harvest_tick_is_compliant_and_comes_back():
+    # The benchmark's tick is the real loop (readings → wrench processing → controller):
+    # a 10 N push moves the tool by f/K_P = 12.5 mm (autonomous mode, Eq. 24), and once the
+    # push is gone the spring brings it back.
     sim = VineyardSim(scenario="visible", seed=2)
     tick = harvest_control_tick()
     state = sim.state()
+    for _ in range(50):
+        state = sim.step(tick(state))
     start = sim.data.site("left_tcp").xpos.copy()
-    for _ in range(200):
+    sim.push("left", np.array([10.0, 0.0, 0.0]))
+    for _ in range(1000):
         command = tick(state)
         assert isinstance(command, RobotCommand)
         state = sim.step(command)
-    assert float(((sim.data.site("left_tcp").xpos - start) ** 2).sum() ** 0.5) < 5e-3
+    moved = sim.data.site("left_tcp").xpos - start
+    assert abs(moved[0] - 0.0125) < 0.0015 and np.abs(moved[1:]).max() < 0.003
+    sim.clear_pushes()
+    for _ in range(1000):
+        state = sim.step(tick(state))
+    assert np.abs(sim.data.site("left_tcp").xpos - start).max() < 0.002
     sim.close()

@@ -1,41 +1,62 @@
-"""The package's compiled-kernel cache is dropped whenever any of its sources changes."""
+"""The package's compiled kernels are cached per version of all its sources."""
 
 from __future__ import annotations
 
-from vendemmia.kernel_cache import PACKAGE_DIR, STAMP, cached_kernels, ensure_consistent
+import os
+import time
+
+import numpy as np
+from numba.core import caching
+
+from vendemmia import geometry
+from vendemmia.kernel_cache import (
+    PACKAGE_DIR,
+    PackageCacheLocator,
+    _Cache,
+    prune,
+    sources_digest,
+)
 
 
-def _fake_package(root):
-    (root / "sub" / "__pycache__").mkdir(parents=True)
-    (root / "__pycache__").mkdir()
-    (root / "a.py").write_text("X = 1\n")
-    (root / "sub" / "b.py").write_text("Y = 2\n")
-    kernels = [root / "__pycache__" / "a.f-1.py311.nbi",
-               root / "sub" / "__pycache__" / "b.g-3.py311.1.nbc"]
-    for path in kernels:
-        path.write_bytes(b"compiled")
-    other = root / "__pycache__" / "a.cpython-311.pyc"
-    other.write_bytes(b"bytecode")
-    return kernels, other
-
-
-def test_kernels_are_removed_when_any_source_changes(tmp_path) -> None:
-    kernels, other = _fake_package(tmp_path)
-    assert ensure_consistent(tmp_path)  # no record yet: whatever is cached may be stale
-    assert not any(path.exists() for path in kernels) and other.exists()
-    for path in kernels:  # compiled again
-        path.write_bytes(b"compiled")
-    assert not ensure_consistent(tmp_path)  # nothing changed: kept
-    assert all(path.exists() for path in kernels)
-    # A change in another module than a kernel's own (numba alone would not see it).
+def test_digest_follows_every_source(tmp_path) -> None:
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("X = 1\n")
+    (tmp_path / "sub" / "b.py").write_text("Y = 2\n")
+    first = sources_digest(tmp_path)
+    assert sources_digest(tmp_path) == first
+    # A change in another module than a kernel's own (Numba alone would not see it).
     (tmp_path / "sub" / "b.py").write_text("Y = 3\n")
-    assert ensure_consistent(tmp_path)
-    assert not any(path.exists() for path in kernels)
-    assert set(cached_kernels(tmp_path)) == set()
-    assert not ensure_consistent(tmp_path)
+    second = sources_digest(tmp_path)
+    assert second != first
+    # An editor's lock link (dangling) and non-sources do not count, nor break the digest.
+    (tmp_path / ".#a.py").symlink_to(tmp_path / "missing")
+    (tmp_path / "notes.txt").write_text("x")
+    assert sources_digest(tmp_path) == second
 
 
-def test_the_package_itself_is_recorded() -> None:
-    # Importing vendemmia ran the check: its record matches its sources now.
-    if STAMP.exists():
-        assert not ensure_consistent(PACKAGE_DIR)
+def test_the_packages_kernels_go_to_the_directory_of_its_sources() -> None:
+    assert caching.CacheImpl._locator_classes[0] is PackageCacheLocator
+    root = _Cache.root
+    assert root is not None and root.name == f"kernels-{sources_digest()[:16]}"
+    locator = PackageCacheLocator.from_function(geometry.rotation_error_into.py_func,
+                                                geometry.__file__)
+    assert locator is not None
+    assert os.path.commonpath([locator.get_cache_path(), str(root)]) == str(root)
+    # A function from elsewhere is left to Numba's own locators.
+    assert PackageCacheLocator.from_function(test_digest_follows_every_source,
+                                             __file__) is None
+    geometry.rotation_error_into(np.eye(3).ravel(), np.eye(3), np.zeros(3))  # compiled
+    assert any(path.suffix == ".nbi" for path in root.rglob("geometry.*"))
+    assert PACKAGE_DIR in root.parents or "NUMBA_CACHE_DIR" in os.environ
+
+
+def test_old_kernel_directories_are_pruned(tmp_path) -> None:
+    for k in range(5):
+        folder = tmp_path / f"kernels-{k}"
+        folder.mkdir()
+        stamp = time.time() - 100 * (5 - k)
+        os.utime(folder, (stamp, stamp))
+    (tmp_path / "other").mkdir()
+    prune(tmp_path, keep=3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "kernels-2", "kernels-3", "kernels-4", "other"]

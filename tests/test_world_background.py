@@ -57,12 +57,17 @@ _SMALL_SCENE = """<mujoco><asset>
   <visual><global offwidth="160" offheight="120"/>
           <quality offsamples="0"/><headlight diffuse="0.3 0.3 0.3"/></visual>
   <worldbody>
-    <body euler="0.3 -0.2 0.4">
-      <light directional="true" dir="0 0 -1" diffuse="0.4 0.4 0.4" specular="0.4 0.4 0.4"/>
+    <body euler="0.7 -0.5 0.4">
+      <light name="sun" directional="true" dir="0 0 -1" diffuse="0.4 0.4 0.4"
+             specular="0.4 0.4 0.4"/>
     </body>
+    <light name="under" directional="true" dir="0.95 0 0.3" diffuse="0.3 0.3 0.3"
+           specular="0.6 0.6 0.6"/>
     <geom name="floor" type="plane" size="1 1.5 0.25" material="m"/>
     <geom name="buried" type="box" pos="0.3 -0.2 0" size="0.1 0.1 0.1" rgba="1 1 1 1"/>
+    <geom name="sunk" type="sphere" pos="-0.5 0.6 0" size="0.15" rgba="1 0 1 1"/>
     <camera name="above" pos="0.1 -0.3 2.2" xyaxes="1 0.2 0 -0.2 0.9 0.3" fovy="90"/>
+    <camera name="low" pos="-0.5 -0.9 0.5" xyaxes="1 0 0 0 0.5 0.87" fovy="70"/>
     <camera name="below" pos="0 0 -1" xyaxes="1 0 0 0 -1 0" fovy="60"/>
   </worldbody></mujoco>"""
 
@@ -113,6 +118,28 @@ def test_painted_ground_on_a_small_scene(small_scene) -> None:
         assert box.sum() > 10
         np.testing.assert_array_equal(rgb[box], ref_rgb[box])
         np.testing.assert_array_equal(depth[box], ref_depth[box])
+        # Seen from low down, the sphere half sunk in the ground shows only its upper half:
+        # where MuJoCo shows the ground in front of the lower half, so does the painting.
+        _, depth_low = painted.render_rgbd(data, "low", 160, 120)
+        _, ref_depth_low = rendered.render_rgbd(data, "low", 160, 120)
+        seen_low = rendered.render_segmentation(data, "low", 160, 120)
+        sunk = seen_low == 2
+        ground_low = cv2.erode((seen_low == 0).astype(np.uint8),
+                               np.ones((3, 3), np.uint8)).astype(bool)
+        # (ground pixels right under the sphere: its buried half is behind them)
+        under = ground_low & cv2.dilate(sunk.astype(np.uint8), np.ones((9, 9), np.uint8),
+                                        iterations=2).astype(bool)
+        assert sunk.sum() > 20 and under.sum() > 20
+        np.testing.assert_array_equal(depth_low[sunk], ref_depth_low[sunk])
+        np.testing.assert_allclose(depth_low[ground_low], ref_depth_low[ground_low], atol=1e-4)
+        # Lights switched at run time are followed.
+        model.light_active[0] = False
+        model.vis.headlight.diffuse[:] = 0.6
+        rgb_off, _ = painted.render_rgbd(data, "above", 160, 120)
+        ref_off, _ = rendered.render_rgbd(data, "above", 160, 120)
+        error = np.abs(rgb_off.astype(int) - ref_off.astype(int)).max(axis=2)[flat]
+        assert np.median(error) <= 3 and error.max() <= 15
+        assert np.abs(rgb_off.astype(int) - rgb.astype(int))[flat].mean() > 5  # (it changed)
         # Segmentation still draws the ground.
         np.testing.assert_array_equal(painted.render_segmentation(data, "above", 160, 120),
                                       geom)

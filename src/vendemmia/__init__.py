@@ -6,9 +6,9 @@ velocity controller whose secondary task switches between an admittance behaviou
 (autonomous) and a hand-guiding behaviour (the operator leads), driven by perception.
 """
 
-from vendemmia.kernel_cache import ensure_consistent as _ensure_consistent_kernels
+from vendemmia.kernel_cache import register as _register_kernel_cache
 
-_ensure_consistent_kernels()  # before any compiled kernel is loaded (see kernel_cache)
+_register_kernel_cache()  # before any compiled kernel is defined (see kernel_cache)
 
 from vendemmia.errors import (  # noqa: E402
     ConfigurationError,

@@ -1,66 +1,118 @@
 """Numba's on-disk cache of the package's compiled kernels, kept consistent across modules.
 
-Numba caches a compiled function next to its source (``__pycache__/*.nbi``, ``*.nbc``) and
-throws the cache away when *that* file changes, but not when a function it calls, in
-another module, does: the control tick (``control/tick_table.py``) would keep running the old
-assembly after ``control/assembly.py`` changed. So the package keeps, next to those caches, a
-digest of all its sources; when it differs (any source changed since the kernels were
-compiled) every cached kernel of the package is removed and compiled again on first use.
+Numba caches a compiled function with a stamp of *its own* source file, so a kernel is not
+compiled again when a function it calls, in another module, changes: the control tick
+(``control/tick_table.py``) would keep running the old assembly after ``control/assembly.py``
+changed. So the package's kernels are cached in a directory named by a digest of all the
+package's sources (``kernels-<digest>``): after any change to any of them, a new directory
+is used and everything is compiled again; old and new code never share a cache file, even
+in processes that were already running when the sources changed.
 
-This runs once, when the package is imported, before any kernel is loaded. Where the tree is
-not writable (an installed package), Numba keeps its cache elsewhere and the check is
-skipped: installed sources do not change between runs.
+:func:`register` installs the cache locator that does this (in front of Numba's own), for the
+functions defined in this package only. The directory is under ``$NUMBA_CACHE_DIR`` when
+that is set, else in the package's ``__pycache__`` when it is writable, else in the user's
+cache directory. The three most recent ``kernels-*`` directories are kept.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 from pathlib import Path
 
+from numba.core import caching
+
 PACKAGE_DIR = Path(__file__).resolve().parent
-STAMP = PACKAGE_DIR / "__pycache__" / "kernels.sources"
+KEEP = 3  # kernel directories kept (older ones are removed at registration)
 
 
 def sources_digest(package_dir: Path = PACKAGE_DIR) -> str:
-    """SHA-256 of every ``.py`` file of the package, with its relative path."""
+    """SHA-256 of every ``.py`` source file of the package, with its relative path (files
+    that cannot be read, e.g. an editor's lock link, count by their name)."""
     digest = hashlib.sha256()
     for path in sorted(package_dir.rglob("*.py")):
+        if path.name.startswith("."):
+            continue
         digest.update(str(path.relative_to(package_dir)).encode())
         digest.update(b"\0")
-        digest.update(path.read_bytes())
+        try:
+            digest.update(path.read_bytes())
+        except OSError:
+            digest.update(b"<unreadable>")
         digest.update(b"\0")
     return digest.hexdigest()
 
 
-def cached_kernels(package_dir: Path = PACKAGE_DIR) -> list[Path]:
-    """The package's Numba cache files."""
-    return [path for pattern in ("*.nbi", "*.nbc")
-            for path in package_dir.rglob(f"__pycache__/{pattern}")]
-
-
-def ensure_consistent(package_dir: Path = PACKAGE_DIR) -> bool:
-    """Remove the package's cached kernels if its sources changed since the last check;
-    True if they were removed. Silent where the tree cannot be written."""
-    stamp = package_dir / "__pycache__" / STAMP.name
-    digest = sources_digest(package_dir)
+def _writable(folder: Path) -> bool:
     try:
-        if stamp.read_text() == digest:
-            return False
+        folder.mkdir(parents=True, exist_ok=True)
     except OSError:
-        pass
-    if not os.access(package_dir, os.W_OK):
         return False
-    for path in cached_kernels(package_dir):
+    return os.access(folder, os.W_OK)
+
+
+def cache_base(package_dir: Path = PACKAGE_DIR) -> Path:
+    """Where the ``kernels-*`` directories go (see the module docstring)."""
+    configured = os.environ.get("NUMBA_CACHE_DIR")
+    if configured:
+        return Path(configured) / "vendemmia"
+    in_tree = package_dir / "__pycache__"
+    if _writable(in_tree):
+        return in_tree
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return user / "vendemmia"
+
+
+class _Cache:
+    root: Path | None = None  # kernels-<digest> of this process's sources
+
+
+class PackageCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """Numba cache locator for the kernels of this package: ``<root>/<sub-package path>``."""
+
+    def __init__(self, py_func: object, py_file: str) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno  # type: ignore[attr-defined]
+        relative = Path(py_file).resolve().parent.relative_to(PACKAGE_DIR)
+        assert _Cache.root is not None
+        self._cache_path = str(_Cache.root / relative)
+
+    def get_cache_path(self) -> str:
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func: object, py_file: str) -> PackageCacheLocator | None:
+        """A locator for functions of this package's files (None for any other)."""
+        if _Cache.root is None:
+            return None
         try:
-            path.unlink()
-        except OSError:  # removed by another process meanwhile
-            pass
+            Path(py_file).resolve().relative_to(PACKAGE_DIR)
+        except ValueError:
+            return None
+        return super().from_function(py_func, py_file)  # None if it cannot be written
+
+
+def prune(base: Path, keep: int = KEEP) -> None:
+    """Remove all but the ``keep`` most recently used ``kernels-*`` directories of ``base``."""
     try:
-        stamp.parent.mkdir(exist_ok=True)
-        partial = stamp.with_name(f"{stamp.name}.{os.getpid()}")
-        partial.write_text(digest)
-        partial.replace(stamp)  # atomic: concurrent imports read a whole digest
+        found = sorted(base.glob("kernels-*"), key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
-        pass
-    return True
+        return
+    for old in found[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def register(package_dir: Path = PACKAGE_DIR) -> Path:
+    """Install :class:`PackageCacheLocator` for this process's sources; return the kernels'
+    directory."""
+    base = cache_base(package_dir)
+    root = base / f"kernels-{sources_digest(package_dir)[:16]}"
+    _Cache.root = root
+    if _writable(root):
+        os.utime(root)  # most recently used
+        prune(base)
+    locators = caching.CacheImpl._locator_classes
+    if PackageCacheLocator not in locators:
+        locators.insert(0, PackageCacheLocator)
+    return root

@@ -65,39 +65,26 @@ class SkyGradient:
 
 @dataclass(frozen=True)
 class PaintedGround:
-    """A textured plane geom of a model, and the lights that shine on it.
+    """A textured plane geom of a model (its lights are read at every frame, see
+    :meth:`light`).
 
     Attributes:
         geom: the plane's geom id.
+        material: its material id.
         origin: (3,) its centre in the world (m).
         axes: (3, 3) rows: its x axis, y axis and normal in the world.
         half_size: (2,) half extents along x and y (m).
         repeat: (2,) texture repetitions over the whole plane (``texrepeat``).
         texture: (H, W, 3) uint8 texels, row 0 at the texture's v = 1.
-        albedo: (3,) the material's rgb.
-        ambient: (3,) summed ambient light (lights and headlight).
-        lights: ids of the active lights (all directional).
-        light_diffuse: (L, 3) their diffuse colours.
-        light_specular: (L, 3) their specular colours times the material's specular.
-        headlight_diffuse: (3,) the headlight's diffuse colour (0 when it is off).
-        headlight_specular: (3,) its specular colour times the material's specular.
-        shininess: the specular exponent, 128 × the material's shininess.
     """
 
     geom: int
+    material: int
     origin: FloatArray
     axes: FloatArray
     half_size: FloatArray
     repeat: FloatArray
     texture: NDArray[np.uint8]
-    albedo: FloatArray
-    ambient: FloatArray
-    lights: NDArray[np.int64]
-    light_diffuse: FloatArray
-    light_specular: FloatArray
-    headlight_diffuse: FloatArray
-    headlight_specular: FloatArray
-    shininess: float
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, name: str) -> PaintedGround:
@@ -137,60 +124,67 @@ class PaintedGround:
         texels = np.asarray(model.tex_data[start:start + h * w * c]).reshape(h, w, c)
         if c < 3:
             raise ConfigurationError(f"ground: plane {name!r}: texture has {c} channels")
-        for light in range(model.nlight):  # (the cameras draw no shadows)
-            if model.light_type[light] != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL:
-                raise ConfigurationError("ground: painting needs directional lights only")
-        on = np.asarray(model.light_active, dtype=bool)
-        head = model.vis.headlight
-        head_on = bool(head.active)
-        ambient = np.array(model.light_ambient[on], dtype=np.float64).sum(axis=0).reshape(3)
-        if head_on:
-            ambient = ambient + np.asarray(head.ambient, dtype=np.float64)
+        _check_lights(model)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(model.geom_quat[geom], dtype=np.float64))
-        specular = float(model.mat_specular[material])
         return cls(
             geom=int(geom),
+            material=material,
             origin=np.array(model.geom_pos[geom], dtype=np.float64),
             axes=rotation.reshape(3, 3).T.copy(),
             half_size=half,
             repeat=np.array(model.mat_texrepeat[material], dtype=np.float64),
             texture=np.ascontiguousarray(texels[:, :, :3], dtype=np.uint8),
-            albedo=np.array(model.mat_rgba[material, :3], dtype=np.float64),
-            ambient=ambient,
-            lights=np.flatnonzero(on).astype(np.int64),
-            light_diffuse=np.array(model.light_diffuse[on], dtype=np.float64).reshape(-1, 3),
-            light_specular=specular * np.array(model.light_specular[on],
-                                               dtype=np.float64).reshape(-1, 3),
-            headlight_diffuse=(np.asarray(head.diffuse, dtype=np.float64) if head_on
-                               else np.zeros(3)),
-            headlight_specular=(specular * np.asarray(head.specular, dtype=np.float64)
-                                if head_on else np.zeros(3)),
-            shininess=128.0 * float(model.mat_shininess[material]),
         )
 
-    def light(self, data: mujoco.MjData, camera_forward: FloatArray
-              ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The ground's lighting with the lights where ``data`` has them, for a camera
-        looking along the unit world vector ``camera_forward`` (the headlight's direction):
-        (3,) the ambient and diffuse colour factor, rgb · (Σ ambient + Σ diffuse · n · l),
-        unclamped; (S, 3) unit world directions towards the lights with a specular part, the
-        headlight's included; (S, 3) those specular colours (times the material's)."""
+    def light(self, model: mujoco.MjModel, data: mujoco.MjData, camera_forward: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """The ground's lighting at this frame: the model's lights and headlight as they are
+        set now, where ``data`` has them, for a camera looking along the unit world vector
+        ``camera_forward`` (the headlight's direction). Returns (3,) the ambient and diffuse
+        colour factor, rgb · (Σ ambient + Σ diffuse · n · l), unclamped; (S, 3) unit world
+        directions towards the lights that can add a highlight (specular colour non-zero,
+        above the plane: n · l > 0); (S, 3) their specular colours times the material's
+        specular; and the specular exponent, 128 × the material's shininess.
+
+        Raises:
+            ConfigurationError: a light that is not directional has been turned on.
+        """
+        _check_lights(model)
+        material = self.material
         normal = self.axes[2]
-        total = self.ambient.copy()
-        towards = [-camera_forward]
-        specular = [self.headlight_specular]
-        for light, diffuse, shine in zip(self.lights, self.light_diffuse, self.light_specular,
-                                         strict=True):
-            direction = data.light_xdir[light]  # unit, the way the light travels, world
-            total += diffuse * max(0.0, -float(normal @ direction))
-            towards.append(-direction)
-            specular.append(shine)
-        total += self.headlight_diffuse * max(0.0, -float(normal @ camera_forward))
-        shiny = [k for k, colour in enumerate(specular) if np.any(colour > 0.0)]
-        return (self.albedo * total,
-                np.array([towards[k] for k in shiny], dtype=np.float64).reshape(-1, 3),
-                np.array([specular[k] for k in shiny], dtype=np.float64).reshape(-1, 3))
+        albedo = np.asarray(model.mat_rgba[material, :3], dtype=np.float64)
+        shine = float(model.mat_specular[material])
+        total = np.zeros(3)
+        towards: list[FloatArray] = []
+        specular: list[FloatArray] = []
+        sources = [(-np.asarray(data.light_xdir[k], dtype=np.float64), model.light_ambient[k],
+                    model.light_diffuse[k], model.light_specular[k])
+                   for k in range(model.nlight) if model.light_active[k]]
+        head = model.vis.headlight
+        if head.active:
+            sources.append((-np.asarray(camera_forward, dtype=np.float64), head.ambient,
+                            head.diffuse, head.specular))
+        for to_light, ambient, diffuse, highlight in sources:
+            facing = float(normal @ to_light)
+            total += np.asarray(ambient, dtype=np.float64)
+            total += np.asarray(diffuse, dtype=np.float64) * max(0.0, facing)
+            colour = shine * np.asarray(highlight, dtype=np.float64)
+            if facing > 0.0 and np.any(colour > 0.0):  # (OpenGL: none from behind)
+                towards.append(to_light)
+                specular.append(colour)
+        return (albedo * total, np.array(towards, dtype=np.float64).reshape(-1, 3),
+                np.array(specular, dtype=np.float64).reshape(-1, 3),
+                128.0 * float(model.mat_shininess[material]))
+
+
+def _check_lights(model: mujoco.MjModel) -> None:
+    """Painting knows directional lights only (the cameras draw no shadows)."""
+    for light in range(model.nlight):
+        if model.light_active[light] and (
+            model.light_type[light] != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        ):
+            raise ConfigurationError("ground: painting needs directional lights only")
 
 
 @nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")

@@ -90,6 +90,7 @@ class CameraRenderer:
         self._hidden = tuple(hidden_groups)
         self._sky = None if sky is None else SkyGradient.from_colors(sky[0], sky[1])
         self._ground = None if ground is None else PaintedGround.from_model(model, ground)
+        self._ground_entry = 0  # its index in the scene, last time
         if self._ground is not None and int(model.geom_group[self._ground.geom]) in self._hidden:
             raise ConfigurationError(f"ground: geom {ground!r} is in a hidden group")
         self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
@@ -199,13 +200,18 @@ class CameraRenderer:
 
     def _collapse_ground(self, geom: int) -> None:
         """Shrink the painted ground's entry of this renderer's scene to nothing, far below:
-        the rasteriser then skips it (the model itself is left alone)."""
+        the rasteriser then skips it (the model itself is left alone). The entry is looked
+        for where it was last time first (a world geom: among the first)."""
         scene = self._scene
-        for i in range(scene.ngeom):  # the ground is a world geom: among the first
+        n = scene.ngeom
+        for i in (self._ground_entry, *range(n)):
+            if i >= n:
+                continue
             entry = scene.geoms[i]
             if entry.objtype == mujoco.mjtObj.mjOBJ_GEOM and entry.objid == geom:
                 entry.size[:] = (1e-9, 1e-9, 1.0)
                 entry.pos[:] = (0.0, 0.0, -1e9)
+                self._ground_entry = i
                 return
 
     def render_rgbd(
@@ -222,9 +228,9 @@ class CameraRenderer:
         rotation = data.cam_xmat[cam].reshape(3, 3) @ MJ_TO_OPTICAL  # optical frame → world
         sky, ground = self._sky, self._ground
         if ground is None:
-            light, towards, shine = _NO_COLOUR, _NO_LIGHTS, _NO_LIGHTS
+            light, towards, shine, shininess = _NO_COLOUR, _NO_LIGHTS, _NO_LIGHTS, 0.0
         else:
-            light, towards, shine = ground.light(data, rotation[:, 2])
+            light, towards, shine, shininess = ground.light(self._model, data, rotation[:, 2])
         rgb = np.empty((height, width, 3), dtype=np.uint8)
         z = np.empty((height, width), dtype=np.float32)
         near, far = self._znear, self._zfar
@@ -241,7 +247,7 @@ class CameraRenderer:
             _NO_COLOUR[:2] if ground is None else ground.half_size,
             _NO_COLOUR[:2] if ground is None else ground.repeat,
             _NO_TEXTURE if ground is None else ground.texture,
-            light, towards, shine, 0.0 if ground is None else ground.shininess, rgb, z,
+            light, towards, shine, shininess, rgb, z,
         )
         return rgb, z
 

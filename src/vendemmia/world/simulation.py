@@ -314,6 +314,7 @@ class VineyardSim:
     def clear_pushes(self) -> None:
         """Remove every push."""
         self._pushes.clear()
+        self._xfrc_dirty = True  # the last pushes' forces are still in xfrc_applied
 
     def request_help(self, arm: str, bunch: int | None = None) -> bool:
         """Ask the operator to help ``arm`` (False if the operator is absent or busy)."""
