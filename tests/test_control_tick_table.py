@@ -65,7 +65,6 @@ def test_table_tick_equals_the_direct_call(farming_model, farming_description, m
         copies["qdot"] = np.empty(0)
     if not gaze:
         copies["gaze_target"] = np.empty(0)
-    check = ctrl.solver.check_buffers(2)
     args = []
     for name in inspect.signature(assemble_and_check.py_func).parameters:
         if name in ("model", "data"):
@@ -73,11 +72,11 @@ def test_table_tick_equals_the_direct_call(farming_model, farming_description, m
         elif name == "head_site":
             args.append(kin.head_camera_site_id)
         elif name in ("regularization", "hold_tolerance"):
-            args.append(getattr(check, name))
+            args.append(getattr(ctrl.solver, name))
         else:
             args.append(copies[name])
 
-    m = run_tick(cells, check.regularization, check.hold_tolerance)
+    m = run_tick(cells, ctrl.solver.regularization, ctrl.solver.hold_tolerance)
     m_direct, done = assemble_and_check(*args)
     assert (m, cells[CERTIFIED_OUT]) == (m_direct, done) == (int(ctrl._offsets[2]), 2)
     for name in ("rows", "row_targets", "box", "poses", "jacobian", "x_levels", "norms2",

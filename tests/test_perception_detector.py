@@ -35,8 +35,8 @@ def test_a_custom_detector_plugs_in() -> None:
     bp = result.bunches[0]
     assert bp.status is BunchStatus.PEDUNCLE_PREDICTED
     assert bp.bunch.centroid[2] == pytest.approx(0.7 + 0.75 * bp.bunch.extent[0] / 2, abs=0.03)
-    # The prediction is above the bunch's top (camera y points down: smaller y is up).
-    assert bp.predicted is not None
+    # The prediction is above the bunch's top, along the world's z (up).
+    assert bp.predicted.position[2] > bp.bunch.top[2]
 
 
 def test_classical_detector_is_a_detector() -> None:

@@ -35,8 +35,8 @@ def rotation_error_into(desired: FloatArray, current: FloatArray, out: FloatArra
 
     The paper's orientation error o_d ∗ o⁻¹ (Eq. 16): the rotation that takes the current
     orientation R onto the desired one R_d. ``desired`` is R_d flattened row-major (9,), as in
-    :attr:`vendemmia.types.EndEffectorTarget.packed`; ``current`` is R (3×3). Compiled and
-    allocation free, for the control tick.
+    :attr:`vendemmia.types.EndEffectorTarget.packed`; ``current`` is R (3×3). Compiled, for
+    the control tick (one 3×3 scratch array).
     """
     r = np.empty((3, 3))
     for i in range(3):

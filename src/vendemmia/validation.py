@@ -14,6 +14,18 @@ from numpy.typing import ArrayLike, NDArray
 from vendemmia.errors import InputError
 
 FloatArray = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)
+
+
+def is_plain_float_array(value: object) -> bool:
+    """A C-contiguous, writeable float64 ndarray: the one array kind the compiled kernels
+    are built for (any other kind would be compiled again on first use, for seconds)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64  # type: ignore[union-attr]
+        and value.flags.c_contiguous  # type: ignore[union-attr]
+        and value.flags.writeable  # type: ignore[union-attr]
+    )
 
 
 def as_array(

@@ -75,8 +75,9 @@ def format_sim_benchmark(figures: dict[str, Any]) -> str:
     """Human-readable summary."""
     return "\n".join(
         [
-            f"simulation, scene with {int(figures['bunches'])} bunches, dt = "
-            f"{figures['dt'] * 1e3:.0f} ms, {int(figures['steps'])} steps per run",
+            f"simulation, scene with {int(figures['bunches'])} bunches (nv = "
+            f"{int(figures['nv'])}), dt = {figures['dt'] * 1e3:.0f} ms, "
+            f"{int(figures['steps'])} steps per run",
             f"  bare mj_step:           {figures['mujoco_step_us']:7.1f} us/step, "
             f"real-time factor {figures['mujoco_rtf']:.1f}x",
             f"  world step (physics):   {figures['world_step_us']:7.1f} us/step, "

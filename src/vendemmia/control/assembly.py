@@ -149,11 +149,7 @@ def assemble_hierarchy(
         for j in range(n):
             jacobian[r, j] = jacobians[r, dof_index[j]]
     if qdot.shape[0] == n:
-        for r in range(6 * arms):
-            s = 0.0
-            for j in range(n):
-                s += jacobian[r, j] * qdot[j]
-            previous_twists[r // 6, r % 6] = s
+        _twists_into(jacobian, qdot, previous_twists)
 
     # Interaction: per arm 6 rows (K_M/Ts + K_D) J and the target of Eq. 24 or Eq. 25.
     row_scale = gains[4]
@@ -189,18 +185,13 @@ def assemble_hierarchy(
             gaze_target, scalars[1], scalars[2], q_rows[:2], row_targets[m : m + 2],
         )
         m_q = 2
-        for a in range(posture_rows.shape[0]):
-            j = posture_rows[a]
-            q_rows[m_q, :] = 0.0
-            q_rows[m_q, j] = 1.0
-            row_targets[m + m_q] = targets_q[j]
-            m_q += 1
-    else:
-        for j in range(n):
-            q_rows[m_q, :] = 0.0
-            q_rows[m_q, j] = 1.0
-            row_targets[m + m_q] = targets_q[j]
-            m_q += 1
+    # With the gaze, the head's joints are left to it (posture_rows); without, every joint.
+    for a in range(posture_rows.shape[0] if use_gaze else n):
+        j = posture_rows[a] if use_gaze else a
+        q_rows[m_q, :] = 0.0
+        q_rows[m_q, j] = 1.0
+        row_targets[m + m_q] = targets_q[j]
+        m_q += 1
     _to_u(q_rows[:m_q], base, kept, yaw, rows[m : m + m_q])
     m += m_q
 
@@ -234,6 +225,12 @@ def command_from_solution(
         qdot[:] = u
     else:
         expand_into(u, kept, base[0], base[1], base[3], q[base[2]], qdot)
+    _twists_into(jacobian, qdot, twists)
+
+
+@nb.njit(cache=True, nogil=True)
+def _twists_into(jacobian: FloatArray, qdot: FloatArray, twists: FloatArray) -> None:
+    """The TCP twists J q̇ (arms, 6) from the stacked Jacobian (6 arms, n)."""
     n = qdot.shape[0]
     for r in range(jacobian.shape[0]):
         s = 0.0

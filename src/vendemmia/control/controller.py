@@ -42,7 +42,8 @@ from vendemmia.control.output import ControlOutput, ControlStatus
 from vendemmia.control.tick_table import CERTIFIED_OUT, TickTable, run_tick
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.geometry import matrix_to_quat
-from vendemmia.hqp import HierarchicalSolver, Level, LevelStatus
+from vendemmia.hqp import HierarchicalSolver, HqpResult, Level, LevelStatus
+from vendemmia.hqp.solver import CheckBuffers
 from vendemmia.robot.compiled_kinematics import HoldsAddresses
 from vendemmia.robot.description import RobotDescription
 from vendemmia.robot.kinematics import Kinematics, Pose
@@ -176,7 +177,8 @@ class SharedController(HoldsAddresses):
         self._twists = np.zeros((arms, 6))
         self._bounded = self.posture.bounded.astype(np.int8)
         self._table: TickTable | None = None
-        self._table_check: object = None
+        self._table_check: CheckBuffers | None = None
+        self._table_layout: tuple[bool, bool] | None = None  # (q̇ measured, gaze) set in it
         self._modes: dict[str, ArmMode] = dict.fromkeys(self.arm_names, ArmMode.AUTONOMOUS)
         self._hold: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
         self._last_target: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
@@ -191,24 +193,15 @@ class SharedController(HoldsAddresses):
         self.tick(nominal)
         self.tick(nominal)
         # And the path of a tick the check leaves to the DAQP cascade.
-        m = int(self._offsets[2])
-        result = self.solver.solve_stacked(
-            self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
-            self._lower_u, self._upper_u, check=False,
-        )
-        command_from_solution(result.x, nominal, self._base, self._kept, self._jacobian,
-                              np.empty(self.n), np.empty_like(self._previous_twists))
+        self._solve_with_daqp(int(self._offsets[2]))
         self.solver.reset()
         self._initialised = False
         self._solved = False
         self._previous_twists.fill(0.0)
 
-    def _tick_table(self) -> TickTable:
-        """The table of the compiled tick's buffers, made anew when the solver's check
-        buffers were replaced (after ``solver.reset()``)."""
-        check = self.solver.check_buffers(len(_LEVEL_NAMES))
-        if self._table is not None and check is self._table_check:
-            return self._table
+    def _tick_table(self, check: CheckBuffers) -> TickTable:
+        """A new table of the compiled tick's buffers, with the solver's check buffers
+        ``check`` (made anew when those are replaced, after ``solver.reset()``)."""
         kin = self.kinematics
         buffers = {
             "q": self._q, "qpos": kin.qpos, "qpos_index": kin.qpos_index,
@@ -232,7 +225,7 @@ class SharedController(HoldsAddresses):
         }
         self._table = TickTable(buffers, kin.model, kin.data, self._head_site)
         self._table_check = check
-        self._table_layout: tuple[bool, bool] | None = None  # (q̇ measured, gaze) set in it
+        self._table_layout = None
         return self._table
 
     @property
@@ -359,20 +352,21 @@ class SharedController(HoldsAddresses):
         if not self._initialised:
             if not np.isfinite(q_array).all():
                 return self._bad_reading("q", strict, modes)
-            kin.update_unchecked(q_array)
             self.reset(q_array)
 
         # Mode changes: re-anchor an arm that comes back to autonomous at its current pose.
         if modes is not None:
-            for name, mode in modes.items():
-                if mode is _AUTONOMOUS and self._modes[name] is _HAND_GUIDING:
-                    if not np.isfinite(q_array).all():
-                        return self._bad_reading("q", strict, modes)
-                    kin.update_unchecked(q_array)
-                    pose = kin.site_pose(int(kin.tcp_site_ids[self.arm_names.index(name)]))
-                    self._hold[name] = self._hold_target(pose)
-                    self._last_target[name] = None
-                self._modes[name] = mode
+            returning = [name for name, mode in modes.items()
+                         if mode is _AUTONOMOUS and self._modes[name] is _HAND_GUIDING]
+            if returning:
+                if not np.isfinite(q_array).all():
+                    return self._bad_reading("q", strict, modes)
+                kin.update_unchecked(q_array)
+            for name in returning:
+                pose = kin.site_pose(int(kin.tcp_site_ids[self.arm_names.index(name)]))
+                self._hold[name] = self._hold_target(pose)
+                self._last_target[name] = None
+            self._modes.update(modes)
         for k, name in enumerate(self.arm_names):
             if self._modes[name] is _HAND_GUIDING:
                 self._hand_guided[k] = 1
@@ -391,8 +385,9 @@ class SharedController(HoldsAddresses):
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
         solver = self.solver
         table = self._table
-        if table is None or solver.check_buffers(len(_LEVEL_NAMES)) is not self._table_check:
-            table = self._tick_table()
+        check = solver.check_buffers(len(_LEVEL_NAMES))
+        if table is None or check is not self._table_check:
+            table = self._tick_table(check)
         cells = table.table
         layout = (qdot is not None, gaze_target is not None and self._head_site >= 0)
         if layout != self._table_layout:  # (a tick's inputs are most often those of the last)
@@ -419,15 +414,7 @@ class SharedController(HoldsAddresses):
             twists = self._twists.copy()
             failed = ""
         else:
-            result = solver.solve_stacked(
-                self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
-                self._lower_u, self._upper_u, check=False,
-            )
-            qdot_command = np.empty(self.n)
-            twists = np.empty_like(self._twists)
-            command_from_solution(
-                result.x, self._q, self._base, self._kept, self._jacobian, qdot_command, twists
-            )
+            result, qdot_command, twists = self._solve_with_daqp(m)
             failed = ", ".join(r.name for r in result.levels if r.status is _FAILED)
         self._previous_twists[:] = twists
         return ControlOutput(
@@ -440,6 +427,19 @@ class SharedController(HoldsAddresses):
             float(poses[0, 12]),
             result,
         )
+
+    def _solve_with_daqp(self, m: int) -> tuple[HqpResult, FloatArray, FloatArray]:
+        """The DAQP cascade on the assembled hierarchy (``m`` rows), for a tick the
+        active-set check did not settle: the result, q̇ and the TCP twists."""
+        result = self.solver.solve_stacked(
+            self._rows[:m], self._row_targets[:m], self._offsets, _LEVEL_NAMES,
+            self._lower_u, self._upper_u, check=False,
+        )
+        qdot_command = np.empty(self.n)
+        twists = np.empty_like(self._twists)
+        command_from_solution(result.x, self._q, self._base, self._kept, self._jacobian,
+                              qdot_command, twists)
+        return result, qdot_command, twists
 
     def _resolve_target(self, name: str) -> EndEffectorTarget:
         """The target of an arm given none this tick: its last one, held still, or its

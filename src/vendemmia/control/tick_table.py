@@ -73,17 +73,12 @@ BUFFERS: tuple[tuple[str, type, int], ...] = (
     ("twists", np.float64, 2),
 )
 #: Scalar slots after the buffers: MuJoCo's model and data addresses, the head camera's
-#: site (−1: none), and the tick's results (rows of the hierarchy, levels certified).
-SCALARS = ("model", "data", "head_site", "rows_out", "certified_out")
+#: site (−1: none), and the tick's second result (levels certified).
+SCALARS = ("model", "data", "head_site", "certified_out")
 _ENTRY = {name: k for k, (name, _, _) in enumerate(BUFFERS)}
 _SCALAR = {name: 3 * len(BUFFERS) + k for k, name in enumerate(SCALARS)}
-ROWS_OUT = _SCALAR["rows_out"]
 CERTIFIED_OUT = _SCALAR["certified_out"]
-# Positions run_tick reads (compile-time constants: derived here from BUFFERS).
-_S = 3 * len(BUFFERS)
-_HAND_GUIDED = 3 * _ENTRY["hand_guided"]
-_BOUNDED = 3 * _ENTRY["bounded"]
-_GUESS = 3 * _ENTRY["guess"]
+_S = 3 * len(BUFFERS)  # where run_tick finds the scalar slots (a compile-time constant)
 
 
 def _pointer_intrinsic(element: types.Type):  # type: ignore[no-untyped-def]
@@ -123,32 +118,38 @@ def _vector_i64(table: np.ndarray, k: int) -> np.ndarray:
     return nb.carray(_i64(table[3 * k]), (table[3 * k + 1],))
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _vector_i8(table: np.ndarray, k: int) -> np.ndarray:
+    return nb.carray(_i8(table[3 * k]), (table[3 * k + 1],))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _matrix_i8(table: np.ndarray, k: int) -> np.ndarray:
+    return nb.carray(_i8(table[3 * k]), (table[3 * k + 1], table[3 * k + 2]))
+
+
 @nb.njit(cache=True, nogil=True)
 def run_tick(table: np.ndarray, regularization: float, hold_tolerance: float) -> int:
-    """:func:`~vendemmia.control.assembly.assemble_and_check` on the buffers of ``table``;
-    writes its two results into the table's result slots and returns the first (the rows of
-    the hierarchy, or a negative error code)."""
+    """:func:`~vendemmia.control.assembly.assemble_and_check` on the buffers of ``table``:
+    returns its first result (the rows of the hierarchy, or a negative error code) and writes
+    the second (the levels certified) into the table's ``certified_out`` slot."""
     s = _S  # the scalar slots; the buffers as numbered in BUFFERS
     m, done = assemble_and_check(
         _vector_f64(table, 0), table[s], table[s + 1], _vector_f64(table, 1),
         _vector_i64(table, 2), _vector_i64(table, 3), _matrix_f64(table, 4),
         _vector_i64(table, 5), _matrix_f64(table, 6), _matrix_f64(table, 7),
         _vector_i64(table, 8), table[s + 2], _matrix_f64(table, 9), _vector_f64(table, 10),
-        _matrix_f64(table, 11), nb.carray(_i8(table[_HAND_GUIDED]), (table[_HAND_GUIDED + 1],)),
-        _matrix_f64(table, 13), _vector_f64(table, 14), _matrix_f64(table, 15),
-        _matrix_f64(table, 16), _vector_f64(table, 17),
-        nb.carray(_i8(table[_BOUNDED]), (table[_BOUNDED + 1],)), _vector_i64(table, 19),
+        _matrix_f64(table, 11), _vector_i8(table, 12), _matrix_f64(table, 13),
+        _vector_f64(table, 14), _matrix_f64(table, 15), _matrix_f64(table, 16),
+        _vector_f64(table, 17), _vector_i8(table, 18), _vector_i64(table, 19),
         _vector_f64(table, 20), _vector_i64(table, 21), _vector_i64(table, 22),
         _matrix_f64(table, 23), _matrix_f64(table, 24), _matrix_f64(table, 25),
         _vector_f64(table, 26), _matrix_f64(table, 27), _matrix_f64(table, 28),
         _vector_i64(table, 29), _vector_f64(table, 30), _vector_f64(table, 31),
-        regularization, hold_tolerance,
-        nb.carray(_i8(table[_GUESS]), (table[_GUESS + 1], table[_GUESS + 2])),
-        _matrix_f64(table, 33), _matrix_f64(table, 34), _vector_f64(table, 35),
-        _matrix_f64(table, 36),
+        regularization, hold_tolerance, _matrix_i8(table, 32), _matrix_f64(table, 33),
+        _matrix_f64(table, 34), _vector_f64(table, 35), _matrix_f64(table, 36),
     )
-    table[s + 3] = m
-    table[s + 4] = done
+    table[s + 3] = done
     return m
 
 

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 
 from vendemmia.errors import InputError
 from vendemmia.geometry import cross3
-from vendemmia.validation import FloatArray, as_positive, as_vector
+from vendemmia.validation import FloatArray, as_positive, as_vector, is_plain_float_array
 
 GRAVITY = 9.81  # m/s²
 
@@ -192,8 +192,7 @@ class WrenchProcessor:
         Raises:
             InputError: an argument of the wrong shape, or ``out`` of the wrong kind.
         """
-        if not (out.__class__ is np.ndarray and out.shape == (6,) and out.dtype is _FLOAT64
-                and out.flags.c_contiguous and out.flags.writeable):
+        if not (is_plain_float_array(out) and out.shape == (6,)):
             raise InputError("out", "expected a writeable C-contiguous float64 (6,) array")
         f, t, pose, tcp = (_plain(force), _plain(torque), _plain(sensor_to_world),
                            _plain(tcp_position))
@@ -213,18 +212,12 @@ class WrenchProcessor:
 
 
 _ZERO3 = np.zeros(3)
-_FLOAT64 = np.dtype(np.float64)
 
 
 def _plain(value: ArrayLike) -> FloatArray:
     """``value`` as a C-contiguous, writeable float64 array: the one kind the compiled kernel
     has a version for (any other would be compiled on first use, for seconds)."""
-    if (
-        value.__class__ is np.ndarray
-        and value.dtype is _FLOAT64  # type: ignore[union-attr]
-        and value.flags.c_contiguous  # type: ignore[union-attr]
-        and value.flags.writeable  # type: ignore[union-attr]
-    ):
+    if is_plain_float_array(value):
         return value  # type: ignore[return-value]
     return np.array(value, dtype=np.float64, order="C")
 

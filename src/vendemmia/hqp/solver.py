@@ -69,14 +69,13 @@ from vendemmia.hqp.active_set import (
 )
 from vendemmia.hqp.level import Level
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
-from vendemmia.validation import FloatArray, as_positive
+from vendemmia.validation import FloatArray, as_positive, is_plain_float_array
 
 __all__ = ["CheckBuffers", "HierarchicalSolver"]
 
 _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
-_FLOAT64 = np.dtype(np.float64)
 # 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
 _TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
 # A held inequality band narrower than this (normalised) gets stiffness like an equality row:
@@ -97,25 +96,16 @@ _STRONG_EPS_PROX = 1e-3  # the last resort
 def _is_vector(value: object, n: int) -> bool:
     """A C-contiguous, writeable float64 (n,) array already: the kind the compiled check has
     a version for (the hot path skips the conversion)."""
-    return (
-        type(value) is np.ndarray
-        and value.dtype is _FLOAT64  # type: ignore[union-attr]
-        and value.shape == (n,)  # type: ignore[union-attr]
-        and value.flags.c_contiguous  # type: ignore[union-attr]
-        and value.flags.writeable  # type: ignore[union-attr]
-    )
+    return is_plain_float_array(value) and value.shape == (n,)  # type: ignore[union-attr]
 
 
 class CheckBuffers(NamedTuple):
     """The solver's arrays for the active-set check (see :meth:`HierarchicalSolver.
-    check_buffers`), in the order of :func:`~vendemmia.hqp.active_set.clamp_and_certify`'s
-    arguments after the rows: the clamped box, the Tikhonov weight ε, the hold tolerance δ,
-    the guesses and solutions per level and the level norms."""
+    check_buffers`): the clamped box, the guesses and solutions per level and the level
+    norms (the check's ε and δ are the solver's ``regularization`` and ``hold_tolerance``)."""
 
     box_lower: FloatArray
     box_upper: FloatArray
-    regularization: float
-    hold_tolerance: float
     guess: np.ndarray
     x_levels: FloatArray
     norms2: FloatArray
@@ -625,8 +615,7 @@ class HierarchicalSolver:
         if self._x_levels.shape[0] != h:
             self._x_levels = np.empty((h, n))
             self._norms2 = np.empty((h, 2))
-        self._check = CheckBuffers(self._bl[:n], self._bu[:n], self.regularization,
-                                   self.hold_tolerance, self._guess, self._x_levels,
+        self._check = CheckBuffers(self._bl[:n], self._bu[:n], self._guess, self._x_levels,
                                    self._norms2)
         return self._check
 

@@ -242,11 +242,7 @@ class ColourDetector:
         v, u = np.nonzero(mask)
         if len(v) < 10:
             return []
-        k = frame.intrinsics
-        z = depth[v, u].astype(np.float64)
-        uu, vv = 2.0 * u + 0.5, 2.0 * v + 0.5
-        pc = np.column_stack([(uu - k.cx) * z / k.fx, (vv - k.cy) * z / k.fy, z])
-        pw = pc @ frame.camera_to_world[:3, :3].T + frame.camera_to_world[:3, 3]
+        pw = frame.pixel_to_world(2.0 * u + 0.5, 2.0 * v + 0.5, depth[v, u].astype(np.float64))
         labels = _split_instances(mask, v, u, pw, _cluster_horizontal(pw, cfg.cell),
                                   pb[v, u])
         h2, w2 = mask.shape

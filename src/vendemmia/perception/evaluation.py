@@ -182,7 +182,6 @@ def _score_frame(fr: _Frame, acc: dict) -> None:
                 found.add(g)
         dist = float(np.linalg.norm(truth.bunches[g].cut_point - cam)) if g >= 0 else 9.9
         band = _band(dist)
-        acc["errors_all"].append(err)
         if band is not None:
             acc["errors"][band].append(err)
         acc["errors_view"][fr.frame.name.split("_")[0]].append(err)
@@ -204,7 +203,7 @@ def evaluate_perception(scenes: int = 50, seed: int = 0) -> dict:
     perception = Perception()
     acc: dict = {"bunch": {"tp": 0, "fp": 0, "fn": 0}, "ious": [], "ped_visible": 0,
                  "ped_found": 0, "ped_tp": 0, "confident": 0, "false_confident": 0,
-                 "errors": {b[0]: [] for b in BANDS}, "errors_all": [],
+                 "errors": {b[0]: [] for b in BANDS},
                  "errors_view": {"head": [], "left": [], "right": []}, "ms": [],
                  "hidden": 0, "hidden_no_cut": 0, "hidden_confident_wrong": 0,
                  "wrist_views": 0, "fused_errors": []}
@@ -214,7 +213,7 @@ def evaluate_perception(scenes: int = 50, seed: int = 0) -> dict:
         for i in range(int(scenes)):
             scenario = names[i % len(names)]
             sim.reset(scenario, int(seed) + i)
-            frames = _scene(sim, perception, simulation)
+            frames = _scene(sim, perception)
             for fr in frames:
                 _score_frame(fr, acc)
             _score_fused(sim, perception, frames, acc, simulation)
@@ -224,7 +223,7 @@ def evaluate_perception(scenes: int = 50, seed: int = 0) -> dict:
     return _figures(acc, int(scenes), int(seed), time.perf_counter() - start)
 
 
-def _scene(sim, perception: Perception, simulation) -> list[_Frame]:
+def _scene(sim, perception: Perception) -> list[_Frame]:
     q_head = head_view(sim)
     sim.set_joint_positions(q_head)
     frames = []
@@ -381,7 +380,7 @@ def collect_calibration_data(seeds=None) -> dict[str, np.ndarray]:
     try:
         for s in seeds:
             sim.reset(names[s % len(names)], s)
-            for fr in _scene(sim, perception, simulation):
+            for fr in _scene(sim, perception):
                 dets = list(fr.result.detections)
                 seg, truth = fr.seg, fr.truth
                 geos = {}

@@ -56,7 +56,6 @@ def fuse_bunches(bunches: list[BunchEstimate]) -> BunchEstimate:
     """One estimate from several views of the same bunch."""
     if len(bunches) == 1:
         return bunches[0]
-    max(bunches, key=lambda b: b.points)
     top = max((b.top for b in bunches), key=lambda t: float(t[2]))
     return BunchEstimate(
         centroid=_centroid(bunches),

@@ -34,7 +34,8 @@ def run_sim_benchmark(
     steps = max(1, round(sim_seconds / sim.dt))
     zero = RobotCommand.zero()
     out: dict[str, float] = {"steps": float(steps), "dt": sim.dt,
-                             "bunches": float(len(sim.spec.bunches))}
+                             "bunches": float(len(sim.spec.bunches)),
+                             "nv": float(sim.model.nv)}
 
     def timed(fn: Callable[[], None]) -> float:
         samples = []

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vendemmia.camera import RgbdFrame
-from vendemmia.errors import InputError, SimulationError
+from vendemmia.errors import ConfigurationError, InputError, SimulationError
 from vendemmia.robot.farming_robot import ARMS, JOINT_NAMES, farming_robot_description
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
@@ -232,11 +232,11 @@ class VineyardSim:
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
-        # The joint actuators' controls: a slice when they are consecutive (they are).
+        # The joint actuators' controls: consecutive in the generated model, one slice.
         first = int(self._act_ids[0])
-        consecutive = np.array_equal(self._act_ids, np.arange(first, first + N_JOINTS))
-        self._ctrl_joints = (self._ctrl[first:first + N_JOINTS] if consecutive
-                             else None)
+        if not np.array_equal(self._act_ids, np.arange(first, first + N_JOINTS)):
+            raise ConfigurationError("world: the joint actuators must be consecutive")
+        self._ctrl_joints = self._ctrl[first:first + N_JOINTS]
         # Per arm: its index in the wrist sensors and the qpos addresses of finger and scissors.
         self._arm_slots = [(k, arm, int(self._finger_q[arm]), int(self._scissors_q[arm]))
                            for k, arm in enumerate(self._sensors.arms)]
@@ -329,10 +329,7 @@ class VineyardSim:
         if not isinstance(command, RobotCommand):
             raise InputError("command", f"expected a RobotCommand, got {type(command).__name__}")
         m, d = self.model, self.data
-        if self._ctrl_joints is not None:
-            self._ctrl_joints[:] = command.joint_velocities
-        else:
-            self._ctrl[self._act_ids] = command.joint_velocities
+        self._ctrl_joints[:] = command.joint_velocities
         if (command.gripper_closed != self._gripper_cmd
                 or command.scissors_closed != self._scissors_cmd):
             self._apply_tool_command(command)

@@ -125,23 +125,6 @@ class WristSensors:
                    self._site_xmat, self._site_xpos, self._sites, wrench, poses)
         return wrench, poses
 
-    def wrench(self, rng: np.random.Generator | None) -> FloatArray:
-        """(6 n,) [force; torque] per arm in the sensor frames, bias and noise included."""
-        return self.read(rng)[0]
-
-    def poses(self) -> FloatArray:
-        """(n, 4, 4) world poses of the sensor frames."""
-        return self.read(None)[1]
-
-    def read_all(self, rng: np.random.Generator | None
-                 ) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
-        """arm → (force, torque, sensor_to_world 4×4), one noise sample for all arms."""
-        wrench, poses = self.read(rng)
-        return {
-            arm: (wrench[6 * k:6 * k + 3], wrench[6 * k + 3:6 * k + 6], poses[k])
-            for k, arm in enumerate(self.arms)
-        }
-
 
 @nb.njit(cache=True, nogil=True)
 def _read_into(sensordata: FloatArray, idx: np.ndarray, bias: FloatArray, noise: FloatArray,
