@@ -168,3 +168,32 @@ def test_table_follows_the_inputs_from_tick_to_tick(farming_model, farming_descr
         assert cells[3 * names.index("gaze_target") + 1] == (0 if target is None else 3)
         previous = ctrl._previous_twists if qdot is None else ctrl._measured_twists
         assert cells[3 * names.index("previous_twists")] == previous.ctypes.data
+
+
+def test_ticks_holding_their_anchors_follow_a_reset_and_new_targets(farming_model,
+                                                                    farming_description):
+    # Ticks with no targets and no modes skip the per-arm bookkeeping once every arm holds
+    # its packed anchor; a reset (new anchors) or a target must still be followed. A held
+    # TCP does not move (the posture works in the null space); one pulled does.
+    ctrl = SharedController(farming_model, farming_description)
+    kin = ctrl.kinematics
+    q0 = kin.nominal_posture.copy()
+    ctrl.reset(q0)
+    for _ in range(3):
+        assert np.abs(ctrl.tick(q0).tcp_twists).max() < 1e-9
+    q1 = q0.copy()
+    q1[5:12] += 0.08  # the left arm elsewhere
+    ctrl.reset(q1)
+    # Held at its new pose: no pull back toward the old anchor.
+    assert np.abs(ctrl.tick(q1).tcp_twists).max() < 1e-9
+    np.testing.assert_array_equal(ctrl._packed_targets[0], ctrl.hold_pose("left").packed)
+    hold = ctrl.hold_pose("left")
+    target = EndEffectorTarget(hold.position + np.array([0.0, 0.0, 0.02]), hold.orientation)
+    moving = ctrl.tick(q1, targets={"left": target})
+    assert moving.tcp_twists[0, 2] > 1e-3  # up, toward the target
+    for _ in range(2):  # the planner stops: the arm holds the last target, still
+        out = ctrl.tick(q1)
+    np.testing.assert_allclose(ctrl.hold_pose("left").position, target.position)
+    np.testing.assert_array_equal(ctrl._packed_targets[0], ctrl.hold_pose("left").packed)
+    assert out.tcp_twists[0, 2] > 1e-3  # still pulled toward it from q1
+    assert np.abs(out.tcp_twists[1]).max() < 1e-9  # the right arm holds

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vendemmia.control.wrench import WrenchProcessor, tool_inertia_from_model
+from vendemmia.control.wrench import WrenchBank, WrenchProcessor, tool_inertia_from_model
 from vendemmia.errors import InputError
 from vendemmia.robot import farming_robot_model
 from vendemmia.world.simulation import VineyardSim, WorldConfig, command
@@ -148,3 +148,63 @@ def test_process_into_refuses_what_it_would_misread() -> None:
         processor.process_into(zero, zero, np.eye(3), tcp, np.zeros(6))
     with pytest.raises(InputError, match="force"):
         processor.process_into(np.zeros(2), zero, pose, tcp, np.zeros(6))
+
+
+def test_bank_is_each_processor_on_its_own_wrist(sim):
+    # One compiled call for both wrists gives, sample after sample, what each processor gives
+    # alone (its bias, its tared payload and its filter state), bit for bit.
+    model = farming_robot_model()
+    arms = ("left", "right")
+    tools = [tool_inertia_from_model(model, f"{arm}_ft") for arm in arms]
+    alone = [WrenchProcessor(tool, dt=0.002, cutoff_hz=25.0) for tool in tools]
+    banked = [WrenchProcessor(tool, dt=0.002, cutoff_hz=25.0) for tool in tools]
+    bank = WrenchBank(banked)
+    sim.clear_pushes()
+    state = settle(sim, 50)
+    for k, arm in enumerate(arms):
+        reading = state.wrist[arm]
+        for p in (alone[k], banked[k]):
+            p.calibrate_bias(reading.force, reading.torque, reading.sensor_to_world[:3, :3])
+    right = state.wrist["right"]
+    for p in (alone[1], banked[1]):  # a payload on the right wrist only
+        p.tare_payload(right.force + np.array([0.0, 0.0, 2.5]), right.torque,
+                       right.sensor_to_world[:3, :3])
+    sim.push("left", np.array([-2.0, 4.0, 1.5]))
+    sim.push(ARM, np.array([3.0, -2.0, 1.0]))
+    out = np.zeros((2, 6))
+    for _ in range(20):
+        state = sim.step(command())
+        tcp = np.array([sim.data.site(f"{arm}_tcp").xpos for arm in arms])
+        # The controller's TCP pose rows (position, then rotation) fit as they are.
+        tcp_rows = np.hstack([tcp, np.zeros((2, 9))])
+        bank.process_into(state.wrist.wrenches, state.wrist.poses, tcp_rows, out)
+        for k, arm in enumerate(arms):
+            reading = state.wrist[arm]
+            pose = reading.sensor_to_world
+            expected = alone[k].process(reading.force, reading.torque, pose[:3, :3],
+                                        pose[:3, 3], tcp[k])
+            np.testing.assert_array_equal(out[k], expected)
+    assert np.abs(out).min(axis=1).max() > 0.0 and np.abs(out[:, :3]).max() > 1.0
+    sim.clear_pushes()
+
+
+def test_bank_names_the_array_it_cannot_read() -> None:
+    model = farming_robot_model()
+    bank = WrenchBank([WrenchProcessor(tool_inertia_from_model(model, f"{arm}_ft"), 0.002)
+                       for arm in ("left", "right")])
+    readings, poses = np.zeros((2, 6)), np.tile(np.eye(4), (2, 1, 1))
+    tcp, out = np.zeros((2, 3)), np.zeros((2, 6))
+    bank.process_into(readings, poses, tcp, out)  # the kinds it takes
+    cases = {
+        "readings": (np.zeros((3, 6)), poses, tcp, out),
+        "sensor_poses": (readings, np.zeros((2, 3, 3)), tcp, out),
+        "tcp_positions": (readings, poses, np.zeros((2, 2)), out),
+        "out": (readings, poses, tcp, np.zeros((2, 6), dtype=np.float32)),
+    }
+    cases["readings "] = (np.zeros((2, 12))[:, ::2], poses, tcp, out)  # not contiguous
+    cases["out "] = (readings, poses, tcp, np.zeros(12))
+    for field, args in cases.items():
+        with pytest.raises(InputError, match=field.strip()):
+            bank.process_into(*args)
+    with pytest.raises(InputError, match="processors"):
+        WrenchBank([])

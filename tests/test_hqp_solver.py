@@ -514,6 +514,31 @@ def test_result_types() -> None:
         result.report("missing")
 
 
+def test_a_certified_result_reports_its_levels_from_their_norms() -> None:
+    # A tick settled by the active-set check keeps its levels' norms and makes the reports
+    # when they are asked for: the same reports as made at once, and the same every time.
+    x = np.arange(3.0)
+    tol = 1e-6
+    norms2 = [[1e-14, 4.0], [9.0, 16.0]]  # slack 1e-7 (within tol × 3), slack 3 (relaxed)
+    result = HqpResult.from_norms(x, ("a", "b"), norms2, tol, 2e-6)
+    assert result.x is x
+    a, b = result.levels
+    assert a == LevelReport("a", LevelStatus.OPTIMAL, 1e-7, 1e-7, 0.0, 0, 2e-6)
+    assert b == LevelReport("b", LevelStatus.RELAXED, 3.0, 3.0, 0.0, 0, 2e-6)
+    assert result.levels is result.levels and result.ok
+    assert result.report("b") is b
+    eager = HqpResult(x, (a, b))
+    assert eager.levels == result.levels
+    with pytest.raises(AttributeError, match="immutable"):
+        result.x = x  # type: ignore[misc]
+    # The solver's check settles a repeated hierarchy and reports through it.
+    solver = HierarchicalSolver(N)
+    level = Level("only", np.eye(N)[:2], [0.1, 0.2])
+    solver.solve([level], *WIDE)
+    settled = solver.solve([level], *WIDE)
+    assert settled.levels[0].iterations == 0 and settled.levels[0].status is LevelStatus.OPTIMAL
+
+
 # ---------------------------------------------------------------------------------------------
 # 3. Failure handling and validation
 # ---------------------------------------------------------------------------------------------

@@ -126,6 +126,31 @@ def test_validation_errors_name_the_field() -> None:
         sim.set_joint_positions(np.zeros(3))
 
 
+def test_commands_are_immutable_and_share_the_open_flags() -> None:
+    from vendemmia.world.state import ALL_OPEN
+
+    plain = RobotCommand(np.zeros(21))
+    assert plain.gripper_closed is ALL_OPEN and RobotCommand().scissors_closed is ALL_OPEN
+    assert RobotCommand(np.zeros(21), gripper_closed={}).gripper_closed is ALL_OPEN
+    closing = RobotCommand(np.zeros(21), gripper_closed={"left": True})
+    assert dict(closing.gripper_closed) == {"left": True, "right": False}
+    with pytest.raises(AttributeError, match="immutable"):
+        plain.joint_velocities = np.ones(21)  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        closing.gripper_closed["right"] = True  # type: ignore[index]
+    # A command with a huge (finite) velocity is accepted (the actuators clip it); one with
+    # an infinity anywhere is not.
+    RobotCommand(np.full(21, 1e200))
+    v = np.zeros(21)
+    v[20] = np.inf
+    with pytest.raises(InputError, match="joint_velocities"):
+        RobotCommand(v)
+    strided = np.zeros(42)[::2]  # not contiguous: checked all the same
+    strided[3] = np.nan
+    with pytest.raises(InputError, match="joint_velocities"):
+        RobotCommand(strided)
+
+
 def test_diverging_physics_raises_simulation_error() -> None:
     from vendemmia.errors import SimulationError
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -26,6 +27,16 @@ def is_plain_float_array(value: object) -> bool:
         and value.flags.c_contiguous  # type: ignore[union-attr]
         and value.flags.writeable  # type: ignore[union-attr]
     )
+
+
+@nb.njit(nb.boolean(nb.float64[:]), cache=True, nogil=True)
+def all_finite(vector: FloatArray) -> bool:
+    """Whether every entry of a float64 vector is finite (compiled: cheaper than NumPy's
+    reductions on the short vectors of a control tick)."""
+    for value in vector:
+        if not np.isfinite(value):
+            return False
+    return True
 
 
 def as_array(

@@ -1,7 +1,7 @@
 """``vendemmia bench sim``: the world's real-time factor with the real control tick.
 
 The control tick closed around the simulation is the one a harvest runs: raw wrist readings
-→ :class:`~vendemmia.control.wrench.WrenchProcessor` → :class:`~vendemmia.control.
+→ :class:`~vendemmia.control.wrench.WrenchBank` → :class:`~vendemmia.control.
 SharedController` (both arms holding their pose under admittance, the head looking at the
 row) → joint-velocity command.
 """
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from vendemmia.control import SharedController
-from vendemmia.control.wrench import WrenchProcessor, tool_inertia_from_model
+from vendemmia.control.wrench import WrenchBank, WrenchProcessor, tool_inertia_from_model
 from vendemmia.robot import farming_robot_description, farming_robot_model
 from vendemmia.world.benchmark import run_sim_benchmark
 from vendemmia.world.state import RobotCommand, WorldState
@@ -28,35 +28,30 @@ def harvest_control_tick() -> Callable[[WorldState], RobotCommand]:
     model = farming_robot_model()
     description = farming_robot_description()
     controller = SharedController(model, description)
-    processors = {
-        arm.name: WrenchProcessor(tool_inertia_from_model(model, arm.ft_site or ""), 0.002)
+    bank = WrenchBank([
+        WrenchProcessor(tool_inertia_from_model(model, arm.ft_site or ""), 0.002)
         for arm in description.arms
-    }
+    ])
     gaze = np.array([0.85, 0.0, 1.4])
-    arms = tuple(processors.items())
-    wrenches = np.empty((len(arms), 6))
+    wrenches = np.empty((len(bank.processors), 6))
     last: dict[str, Any] = {"poses": None}
 
     def tick(state: WorldState) -> RobotCommand:
+        wrist = state.wrist
         if last["poses"] is None:
             controller.reset(state.q)
-            for name, processor in processors.items():
-                reading = state.wrist[name]
+            for name, processor in zip(controller.arm_names, bank.processors, strict=True):
+                reading = wrist[name]
                 processor.calibrate_bias(
                     reading.force, reading.torque, reading.sensor_to_world[:3, :3]
                 )
             last["poses"] = np.array([p.position for p in controller.tcp_poses(state.q)])
         # Moments are moved to the TCP of the previous tick: one period old (≈ 0.1 mm).
-        positions = last["poses"]
-        wrist = state.wrist
-        for k, (name, processor) in enumerate(arms):
-            reading = wrist[name]
-            processor.process_into(reading.force, reading.torque, reading.sensor_to_world,
-                                   positions[k], wrenches[k])
+        bank.process_into(wrist.wrenches, wrist.poses, last["poses"], wrenches)
         out = controller.tick(state.q, wrenches=wrenches, gaze_target=gaze)
         if len(out.tcp_pose_array):
-            last["poses"] = out.tcp_pose_array[:, :3]
-        return RobotCommand(out.qdot, {}, {})
+            last["poses"] = out.tcp_pose_array
+        return RobotCommand(out.qdot)
 
     return tick
 

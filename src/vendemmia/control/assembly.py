@@ -95,6 +95,7 @@ def assemble_hierarchy(
     row_targets: FloatArray,
     box: FloatArray,
     poses: FloatArray,
+    relaxation: FloatArray,
 ) -> int:
     """Assemble one tick's hierarchy; return its number of rows, or a negative code when a
     reading or a row is not finite (see :data:`BAD_READING_FIELDS`).
@@ -128,8 +129,8 @@ def assemble_hierarchy(
             interaction first (6·arms rows), then redundancy.
         box: out (5, n): rows lower, upper on u (first n_u entries), the CBF box on q̇
             (lower, upper) and the relaxation of each CBF bound (Eq. 12).
-        poses: out (arms, 13): per arm the TCP position (3) and rotation (9, row-major), and
-            in the last column of the first row the largest CBF relaxation.
+        poses: out (arms, 12): per arm the TCP position (3) and rotation (9, row-major).
+        relaxation: out (1,): the largest CBF relaxation.
     """
     if not _finite(q):
         return -2
@@ -203,7 +204,7 @@ def assemble_hierarchy(
         box[1, :] = box[3]
     else:
         reduce_box_into(box[2], box[3], kept, base[0], base[1], base[3], yaw, box[0], box[1])
-    poses[0, 12] = box[4].max()
+    relaxation[0] = box[4].max()
 
     n_u = rows.shape[1]
     for r in range(m):
@@ -249,7 +250,8 @@ def assemble_and_check(
     limits: FloatArray, nominal: FloatArray, bounded: np.ndarray, posture_rows: np.ndarray,
     scalars: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
     q_rows: FloatArray, rows: FloatArray, row_targets: FloatArray, box: FloatArray,
-    poses: FloatArray, offsets: np.ndarray, box_lower: FloatArray, box_upper: FloatArray,
+    poses: FloatArray, relaxation: FloatArray, offsets: np.ndarray, box_lower: FloatArray,
+    box_upper: FloatArray,
     regularization: float, hold_tolerance: float, guess: np.ndarray, x_levels: FloatArray,
     norms2: FloatArray, qdot_command: FloatArray, twists: FloatArray,
 ) -> tuple[int, int]:
@@ -266,7 +268,7 @@ def assemble_and_check(
         q, model, data, qpos, qpos_index, jacobian_sites, jacobians, dof_index, site_xpos,
         site_xmat, tcp_sites, head_site, wrenches, qdot, previous_twists, hand_guided,
         targets, gaze_target, gains, limits, nominal, bounded, posture_rows, scalars, base,
-        kept, jacobian, q_rows, rows, row_targets, box, poses,
+        kept, jacobian, q_rows, rows, row_targets, box, poses, relaxation,
     )
     if m < 0:
         return m, 0

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vendemmia.address_table import HoldsAddresses
 from vendemmia.control.assembly import BAD_READING_FIELDS, BASE_NONE, command_from_solution
 from vendemmia.control.config import ControllerConfig
 from vendemmia.control.output import ControlOutput, ControlStatus
@@ -44,7 +45,6 @@ from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.geometry import matrix_to_quat
 from vendemmia.hqp import HierarchicalSolver, HqpResult, Level, LevelStatus
 from vendemmia.hqp.solver import CheckBuffers
-from vendemmia.robot.compiled_kinematics import HoldsAddresses
 from vendemmia.robot.description import RobotDescription
 from vendemmia.robot.kinematics import Kinematics, Pose
 from vendemmia.tasks.admittance import AdmittanceTask
@@ -63,6 +63,8 @@ _FAILED = LevelStatus.SOLVER_FAILED
 _OK = ControlStatus.OK
 _DEGRADED = ControlStatus.DEGRADED
 _LEVEL_NAMES = ("interaction", "redundancy")
+_F64 = np.dtype(np.float64)
+_new_tuple = tuple.__new__
 
 
 def _read_into(field: str, value: object, buffer: FloatArray) -> str | None:
@@ -71,6 +73,9 @@ def _read_into(field: str, value: object, buffer: FloatArray) -> str | None:
     rows."""
     if value.__class__ is np.ndarray:
         shape = value.shape  # type: ignore[attr-defined]
+        if value.dtype is _F64 and shape == buffer.shape:  # type: ignore[attr-defined]
+            buffer[...] = value  # (the common case, cheaper than copyto)
+            return None
     else:
         try:
             value = np.asarray(value, dtype=np.float64)
@@ -164,6 +169,7 @@ class SharedController(HoldsAddresses):
         self._packed_targets = np.zeros((arms, TARGET_SIZE))
         self._packed_from: list[EndEffectorTarget | None] = [None] * arms
         self._hand_guided = np.zeros(arms, dtype=np.int8)
+        self._guided = [False] * arms  # the same, as Python bools
         self._offsets = np.array([0, 6 * arms, 6 * arms], dtype=np.int64)
         # The readings and results of the compiled tick, at fixed addresses (tick_table).
         self._q = np.zeros(n)
@@ -172,9 +178,18 @@ class SharedController(HoldsAddresses):
         self._gaze = np.zeros(3)
         self._previous_twists = np.zeros((arms, 6))  # commanded at the previous tick
         self._measured_twists = np.zeros((arms, 6))  # J(q) q̇ from a measured q̇
-        self._poses = np.zeros((arms, 13))
-        self._qdot_command = np.zeros(n)
-        self._twists = np.zeros((arms, 6))
+        # The compiled tick's results, in one block copied out once per tick: q̇ (n), the
+        # TCP twists (arms × 6), the TCP poses (arms × 12), the largest CBF relaxation.
+        self._results = np.zeros(n + 18 * arms + 1)
+        ends = np.cumsum([n, 6 * arms, 12 * arms, 1]).tolist()
+        self._result_parts = (slice(0, ends[0]), slice(ends[0], ends[1]),
+                              slice(ends[1], ends[2]))
+        self._arms_by_6 = (arms, 6)
+        self._arms_by_12 = (arms, 12)
+        self._qdot_command = self._results[:ends[0]]
+        self._twists = self._results[ends[0]:ends[1]].reshape(arms, 6)
+        self._poses = self._results[ends[1]:ends[2]].reshape(arms, 12)
+        self._relaxation = self._results[ends[2]:]
         self._bounded = self.posture.bounded.astype(np.int8)
         self._table: TickTable | None = None
         self._table_check: CheckBuffers | None = None
@@ -183,6 +198,7 @@ class SharedController(HoldsAddresses):
         self._hold: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
         self._last_target: dict[str, EndEffectorTarget | None] = dict.fromkeys(self.arm_names)
         self._initialised = False
+        self._settled = False  # every arm's target packed and unchanged since (see tick)
         self._solved = False
         self._warm_up()
 
@@ -218,7 +234,8 @@ class SharedController(HoldsAddresses):
             "posture_rows": self._posture_rows_with_gaze, "scalars": self._scalars,
             "base": self._base, "kept": self._kept, "jacobian": self._jacobian,
             "q_rows": self._q_rows, "rows": self._rows, "row_targets": self._row_targets,
-            "box": self._box, "poses": self._poses, "offsets": self._offsets,
+            "box": self._box, "poses": self._poses, "relaxation": self._relaxation,
+            "offsets": self._offsets,
             "box_lower": check.box_lower, "box_upper": check.box_upper,
             "guess": check.guess, "x_levels": check.x_levels, "norms2": check.norms2,
             "qdot_command": self._qdot_command, "twists": self._twists,
@@ -269,6 +286,7 @@ class SharedController(HoldsAddresses):
             self._modes[name] = ArmMode.AUTONOMOUS
         self._previous_twists.fill(0.0)
         self._initialised = True
+        self._settled = False  # new anchors to pack
 
     def hold_pose(self, arm: str) -> EndEffectorTarget | None:
         """The pose arm ``arm`` holds when it is given no target."""
@@ -327,16 +345,25 @@ class SharedController(HoldsAddresses):
                 if target is not None and target.__class__ is not EndEffectorTarget:
                     raise InputError(f"targets[{name!r}]", "expected an EndEffectorTarget")
 
-        # The readings go straight into the compiled tick's buffers.
+        # The readings go straight into the compiled tick's buffers (float64 arrays of the
+        # right shape, the common case, without a call).
         q_array = self._q
-        problem = _read_into("q", q, q_array)
+        if q.__class__ is np.ndarray and q.dtype is _F64 and q.shape == q_array.shape:
+            q_array[...] = q
+            problem = None
+        else:
+            problem = _read_into("q", q, q_array)
         if problem is None and qdot is not None:
             problem = _read_into("qdot", qdot, self._qdot)
         if problem is None:
+            buffer = self._wrenches
             if wrenches is None:
-                self._wrenches.fill(0.0)
+                buffer.fill(0.0)
+            elif (wrenches.__class__ is np.ndarray and wrenches.dtype is _F64
+                  and wrenches.shape == buffer.shape):
+                buffer[...] = wrenches
             else:
-                problem = _read_into("wrenches", wrenches, self._wrenches)
+                problem = _read_into("wrenches", wrenches, buffer)
         if problem is None and gaze_target is not None:
             problem = _read_into("gaze_target", gaze_target, self._gaze)
             if problem is None and self._head_site < 0 and not np.isfinite(self._gaze).all():
@@ -367,19 +394,29 @@ class SharedController(HoldsAddresses):
                 self._hold[name] = self._hold_target(pose)
                 self._last_target[name] = None
             self._modes.update(modes)
-        for k, name in enumerate(self.arm_names):
-            if self._modes[name] is _HAND_GUIDING:
-                self._hand_guided[k] = 1
+        if targets is not None or modes is not None:
+            self._settled = False
+        guided = self._guided
+        for k, name in enumerate(() if self._settled else self.arm_names):
+            hand_guided = self._modes[name] is _HAND_GUIDING
+            if hand_guided is not guided[k]:
+                guided[k] = hand_guided
+                self._hand_guided[k] = hand_guided
+            if hand_guided:
                 continue
-            self._hand_guided[k] = 0
             target = None if targets is None else targets.get(name)
             if target is not None:
                 self._last_target[name] = target
-            else:
+            elif self._last_target[name] is None:  # (most ticks: holding the anchor)
+                target = self._hold[name]
+            if target is None:
                 target = self._resolve_target(name)
             if target is not self._packed_from[k]:  # targets are immutable: same object,
                 self._packed_targets[k] = target.packed  # same numbers
                 self._packed_from[k] = target
+        # With no targets and no modes, every arm now holds its anchor, packed: the next such
+        # tick has nothing to do here.
+        self._settled = targets is None and modes is None
 
         # v_p of Eq. 20: J(q) q̇ from the measured q̇, else the twist commanded at the previous
         # tick, J(q_{k-1}) q̇_{k-1}, exact for a plant that follows its velocity commands.
@@ -406,27 +443,29 @@ class SharedController(HoldsAddresses):
                 return self._reject("hierarchy: a task row is not finite", modes)
             return self._bad_reading(field, strict, modes)
         self._solved = True
-        poses = self._poses.copy()
+        results = self._results.copy()
+        qdot_part, twists_part, poses_part = self._result_parts
+        poses = results[poses_part].reshape(self._arms_by_12)
         if cells[CERTIFIED_OUT] == len(_LEVEL_NAMES):
             # The time of the whole compiled tick, shared by the levels: an upper bound.
             result = solver.certified_result(_LEVEL_NAMES, elapsed / len(_LEVEL_NAMES))
-            qdot_command = self._qdot_command.copy()
-            twists = self._twists.copy()
+            qdot_command = results[qdot_part]
+            twists = results[twists_part].reshape(self._arms_by_6)
             failed = ""
         else:
             result, qdot_command, twists = self._solve_with_daqp(m)
             failed = ", ".join(r.name for r in result.levels if r.status is _FAILED)
         self._previous_twists[:] = twists
-        return ControlOutput(
+        return _new_tuple(ControlOutput, (  # (the NamedTuple without its Python __new__)
             qdot_command,
             _DEGRADED if failed else _OK,
             f"solver failed at level(s) {failed}" if failed else "",
             self._modes.copy(),
-            poses[:, :12],
+            poses,
             twists,
-            float(poses[0, 12]),
+            results.item(-1),
             result,
-        )
+        ))
 
     def _solve_with_daqp(self, m: int) -> tuple[HqpResult, FloatArray, FloatArray]:
         """The DAQP cascade on the assembled hierarchy (``m`` rows), for a tick the
@@ -464,6 +503,7 @@ class SharedController(HoldsAddresses):
     def _reject(self, reason: str, modes: Mapping[str, ArmMode] | None) -> ControlOutput:
         if modes is not None:
             self._modes.update(modes)
+            self._settled = False
         self._previous_twists.fill(0.0)
         return ControlOutput(
             qdot=np.zeros(self.n),

@@ -22,6 +22,7 @@ so without this the release detector would see a permanent "operator".
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -29,6 +30,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vendemmia.address_table import HoldsAddresses, pointer_intrinsic
 from vendemmia.errors import InputError
 from vendemmia.geometry import cross3
 from vendemmia.validation import FloatArray, as_positive, as_vector, is_plain_float_array
@@ -83,24 +85,30 @@ class WrenchProcessor:
         dt: sample period (s).
         cutoff_hz: corner frequency of the first-order low-pass filter (Hz); ``None``
             disables filtering.
+
+    Its bias, payload and filter state live in buffers that never move (a
+    :class:`WrenchBank` reads them in place).
     """
 
     def __init__(self, tool: ToolInertia, dt: float, cutoff_hz: float | None = 30.0) -> None:
         self.tool = tool
         self.dt = as_positive("dt", dt)
         if cutoff_hz is None:
-            self._alpha = 1.0
+            alpha = 1.0
         else:
             tau = 1.0 / (2.0 * math.pi * as_positive("cutoff_hz", cutoff_hz))
-            self._alpha = self.dt / (tau + self.dt)
+            alpha = self.dt / (tau + self.dt)
         self._bias = np.zeros(6)
         self._payload_force = np.zeros(3)
         self._payload_moment_arm = np.zeros(3)
-        self._filtered: FloatArray | None = None
+        self._center_of_mass = tool.center_of_mass.copy()
+        # The filter's state, and [tool weight (N), α, 1 while the filter has no state].
+        self._filtered = np.zeros(6)
+        self._scalars = np.array([tool.mass * GRAVITY, alpha, 1.0])
 
     def reset(self) -> None:
         """Forget the filter state (the bias and the payload are kept)."""
-        self._filtered = None
+        self._scalars[_FIRST] = 1.0
 
     def _unfiltered(
         self, force: FloatArray, torque: FloatArray, rotation: FloatArray
@@ -109,8 +117,7 @@ class WrenchProcessor:
         out = np.empty(6)
         _wrench_into(
             _plain(force), _plain(torque), _plain(rotation), _ZERO3, _ZERO3,
-            self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias, _ZERO3, _ZERO3,
-            out, 1.0,
+            self._scalars[_WEIGHT], self._center_of_mass, self._bias, _ZERO3, _ZERO3, out, 1.0,
         )
         return out
 
@@ -119,37 +126,43 @@ class WrenchProcessor:
         f = as_vector("force", force, 3)
         t = as_vector("torque", torque, 3)
         r = _rotation("rotation", rotation)
-        self._bias = np.zeros(6)
-        self._bias = self._unfiltered(f, t, r)
+        self._bias.fill(0.0)
+        self._bias[:] = self._unfiltered(f, t, r)
 
     def tare_payload(self, force: ArrayLike, torque: ArrayLike, rotation: ArrayLike) -> None:
         """Store a held payload's weight from a reading at rest (call after the grasp)."""
         f = as_vector("force", force, 3)
         t = as_vector("torque", torque, 3)
         r = _rotation("rotation", rotation)
-        self._payload_force = np.zeros(3)
-        self._payload_moment_arm = np.zeros(3)
+        self.clear_payload()
         wrench = self._unfiltered(f, t, r)
         # The robot holds the payload up: h (robot on environment) is that upward force.
-        self._payload_force = wrench[:3].copy()
+        self._payload_force[:] = wrench[:3]
         norm2 = float(self._payload_force @ self._payload_force)
         if norm2 > 1e-12:
             # Moment arm r with r × F = μ (its component along F is unobservable), kept in
             # the sensor frame: it turns with the tool while the weight stays vertical.
             arm_world = cross3(self._payload_force, wrench[3:]) / norm2
-            self._payload_moment_arm = r.T @ arm_world
-        self._filtered = None
+            self._payload_moment_arm[:] = r.T @ arm_world
 
     def clear_payload(self) -> None:
         """Forget the payload (after the bunch is released)."""
-        self._payload_force = np.zeros(3)
-        self._payload_moment_arm = np.zeros(3)
-        self._filtered = None
+        self._payload_force.fill(0.0)
+        self._payload_moment_arm.fill(0.0)
+        self.reset()
 
     @property
     def payload_mass(self) -> float:
         """Mass (kg) of the tared payload, from its weight."""
         return float(np.linalg.norm(self._payload_force)) / GRAVITY
+
+    def _alpha_now(self) -> float:
+        """The filter's α for this sample (1 while it has no state); the state starts."""
+        scalars = self._scalars
+        if scalars[_FIRST]:
+            scalars[_FIRST] = 0.0
+            return 1.0
+        return float(scalars[_ALPHA])
 
     def process(
         self,
@@ -166,16 +179,12 @@ class WrenchProcessor:
             rotation: sensor → world rotation matrix at this sample.
             sensor_position, tcp_position: world positions (m) of the sensor and the TCP.
         """
-        first = self._filtered is None
-        filtered = np.empty(6) if first else self._filtered
         _wrench_into(
             _plain(force), _plain(torque), _plain(rotation), _plain(sensor_position),
-            _plain(tcp_position), self.tool.mass * GRAVITY, self.tool.center_of_mass,
-            self._bias, self._payload_force, self._payload_moment_arm, filtered,
-            1.0 if first else self._alpha,
+            _plain(tcp_position), self._scalars[_WEIGHT], self._center_of_mass, self._bias,
+            self._payload_force, self._payload_moment_arm, self._filtered, self._alpha_now(),
         )
-        self._filtered = filtered
-        return filtered.copy()
+        return self._filtered.copy()
 
     def process_into(
         self,
@@ -186,8 +195,8 @@ class WrenchProcessor:
         out: FloatArray,
     ) -> None:
         """:meth:`process` with the sensor's 4×4 world pose, writing h into ``out``, a
-        writeable C-contiguous float64 (6,) array: the form a control loop calls every tick
-        (float64 C-contiguous inputs are read in place).
+        writeable C-contiguous float64 (6,) array (float64 C-contiguous inputs are read in
+        place). A loop over several wrists is cheaper through a :class:`WrenchBank`.
 
         Raises:
             InputError: an argument of the wrong shape, or ``out`` of the wrong kind.
@@ -201,14 +210,90 @@ class WrenchProcessor:
                                     ("tcp_position", tcp, (3,))):
             if value.shape != shape:
                 raise InputError(field, f"expected shape {shape}, got {value.shape}")
-        first = self._filtered is None
-        if first:
-            self._filtered = np.empty(6)
-        _wrench_from_pose_into(
-            f, t, pose, tcp, self.tool.mass * GRAVITY, self.tool.center_of_mass, self._bias,
-            self._payload_force, self._payload_moment_arm, self._filtered,
-            1.0 if first else self._alpha, out,
+        _wrench_into(
+            f, t, pose[:3, :3], pose[:3, 3], tcp, self._scalars[_WEIGHT],
+            self._center_of_mass, self._bias, self._payload_force, self._payload_moment_arm,
+            self._filtered, self._alpha_now(),
         )
+        out[:] = self._filtered
+
+    def _buffers(self) -> tuple[FloatArray, ...]:
+        """The buffers a :class:`WrenchBank` reads and writes, in :data:`_BANK_ENTRIES`
+        order."""
+        return (self._bias, self._payload_force, self._payload_moment_arm,
+                self._center_of_mass, self._filtered, self._scalars)
+
+
+# The scalars of a processor, and the buffers a bank reads of each.
+_WEIGHT, _ALPHA, _FIRST = 0, 1, 2
+_BANK_ENTRIES = ("bias", "payload_force", "payload_moment_arm", "center_of_mass",
+                 "filtered", "scalars")
+
+
+class WrenchBank(HoldsAddresses):
+    """Every wrist's :class:`WrenchProcessor`, run in one compiled call per tick.
+
+    Args:
+        processors: one per wrist, in the order of the readings given to
+            :meth:`process_into`.
+
+    The bank reads the processors' buffers in place (their calibration and payload calls
+    still apply); it cannot be copied or pickled.
+    """
+
+    def __init__(self, processors: Sequence[WrenchProcessor]) -> None:
+        if not processors or not all(isinstance(p, WrenchProcessor) for p in processors):
+            raise InputError("processors", "expected one WrenchProcessor or more")
+        self.processors = tuple(processors)
+        self._addresses = np.array(
+            [[b.ctypes.data for b in p._buffers()] for p in self.processors], dtype=np.int64
+        )
+        self._n = len(self.processors)  # (for the error messages)
+
+    def process_into(self, readings: FloatArray, sensor_poses: FloatArray,
+                     tcp_positions: FloatArray, out: FloatArray) -> None:
+        """h (N, N·m) of every wrist, world frame, about its TCP, filtered, into ``out``.
+
+        Args:
+            readings: (n, 6) the raw readings [force; torque], sensor frames.
+            sensor_poses: (n, 4, 4) the sensors' world poses.
+            tcp_positions: (n, ≥ 3) whose first three columns are the TCPs' world positions
+                (a controller's ``tcp_pose_array`` fits).
+            out: (n, 6) writeable C-contiguous float64.
+
+        All four must be writeable C-contiguous float64 arrays.
+
+        Raises:
+            InputError: an argument of the wrong kind or shape.
+        """
+        try:  # the compiled call checks the kinds (its signature) and the shapes
+            problem = _process_all(self._addresses, readings, sensor_poses, tcp_positions, out)
+        except TypeError:
+            problem = -1
+        if problem:
+            self._raise_for(problem, readings, sensor_poses, tcp_positions, out)
+
+    def _raise_for(self, problem: int, *arrays: object) -> None:
+        """Raise the error that names the first array the compiled call could not take
+        (``problem``: its 1-based index, or −1 for a kind its signature refuses)."""
+        n = self._n
+        expected = (("readings", (n, 6)), ("sensor_poses", (n, 4, 4)),
+                    ("tcp_positions", (n, None)), ("out", (n, 6)))
+        for k, ((field, shape), value) in enumerate(zip(expected, arrays, strict=True)):
+            fits = is_plain_float_array(value) and _fits(value.shape, shape)  # type: ignore[union-attr]
+            if problem == k + 1 or not fits:
+                text = ", ".join("≥ 3" if d is None else str(d) for d in shape)
+                raise InputError(field, f"expected a writeable C-contiguous float64 ({text}) "
+                                        "array")
+        raise InputError("readings", "not accepted")  # pragma: no cover - one names it
+
+
+def _fits(shape: tuple[int, ...], expected: tuple[int | None, ...]) -> bool:
+    """``shape`` is ``expected``, where None stands for a length of at least 3."""
+    return len(shape) == len(expected) and all(
+        got >= 3 if want is None else got == want
+        for got, want in zip(shape, expected, strict=True)
+    )
 
 
 _ZERO3 = np.zeros(3)
@@ -280,18 +365,46 @@ def _wrench_into(
             out[i] += alpha * (h[i] - out[i])
 
 
-@nb.njit(cache=True, nogil=True)
-def _wrench_from_pose_into(
-    force: FloatArray, torque: FloatArray, pose: FloatArray, tcp_position: FloatArray,
-    weight: float, center_of_mass: FloatArray, bias: FloatArray, payload_force: FloatArray,
-    payload_moment_arm: FloatArray, filtered: FloatArray, alpha: float, out: FloatArray,
-) -> None:
-    """:func:`_wrench_into` with the rotation and the position taken from the sensor's 4×4
-    pose, the filter state ``filtered`` updated and copied into ``out``."""
-    _wrench_into(force, torque, pose[:3, :3], pose[:3, 3], tcp_position, weight,
-                 center_of_mass, bias, payload_force, payload_moment_arm, filtered, alpha)
-    for i in range(6):
-        out[i] = filtered[i]
+_f64 = pointer_intrinsic(nb.types.float64)
+
+
+@nb.njit(
+    nb.int64(nb.int64[:, ::1], nb.float64[:, ::1], nb.float64[:, :, ::1], nb.float64[:, ::1],
+             nb.float64[:, ::1]),
+    cache=True, nogil=True,
+)
+def _process_all(addresses: np.ndarray, readings: FloatArray, poses: FloatArray,
+                 tcp: FloatArray, out: FloatArray) -> int:
+    """:func:`_wrench_into` for every processor, its buffers at ``addresses`` (one row each,
+    ``_BANK_ENTRIES`` order), its filter state copied into ``out``; returns 0, or k ≥ 1 when
+    the k-th array (readings, poses, tcp, out) has the wrong shape (nothing is written)."""
+    n = addresses.shape[0]
+    if readings.shape[0] != n or readings.shape[1] != 6:
+        return 1
+    if poses.shape[0] != n or poses.shape[1] != 4 or poses.shape[2] != 4:
+        return 2
+    if tcp.shape[0] != n or tcp.shape[1] < 3:
+        return 3
+    if out.shape[0] != n or out.shape[1] != 6:
+        return 4
+    for k in range(n):
+        row = addresses[k]
+        bias = nb.carray(_f64(row[0]), (6,))
+        payload_force = nb.carray(_f64(row[1]), (3,))
+        payload_moment_arm = nb.carray(_f64(row[2]), (3,))
+        center_of_mass = nb.carray(_f64(row[3]), (3,))
+        filtered = nb.carray(_f64(row[4]), (6,))
+        scalars = nb.carray(_f64(row[5]), (3,))
+        alpha = scalars[1]
+        if scalars[2] != 0.0:
+            alpha = 1.0
+            scalars[2] = 0.0
+        _wrench_into(readings[k, :3], readings[k, 3:], poses[k, :3, :3], poses[k, :3, 3],
+                     tcp[k, :3], scalars[0], center_of_mass, bias, payload_force,
+                     payload_moment_arm, filtered, alpha)
+        for i in range(6):
+            out[k, i] = filtered[i]
+    return 0
 
 
 def _rotation(field: str, value: ArrayLike) -> FloatArray:

@@ -5,11 +5,15 @@ cascade, ``‖w_i‖ = sqrt(‖A_i x_i − b_i‖² + ‖clip(C_i x_i, l_i, u_i)
 at the cascade iterate ``x_i`` just after level ``i`` was solved. Lower levels keep that slack
 (up to the solver's hold tolerance), so the final ``x`` shows the same values.
 
-The types are ``NamedTuple`` s: immutable and cheap to build at every control tick.
+The types are immutable and cheap to build at every control tick: ``LevelReport`` is a
+``NamedTuple``; an ``HqpResult`` of a tick the active-set check settled makes its reports on
+first access, from the level norms it keeps.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from enum import Enum
 from typing import NamedTuple
 
@@ -55,12 +59,59 @@ class LevelReport(NamedTuple):
     solve_time_s: float
 
 
-class HqpResult(NamedTuple):
+class HqpResult:
     """Solution of the cascade: ``x`` (always finite, inside the box) and the level reports,
-    in priority order."""
+    in priority order (immutable).
+
+    Args:
+        x: the solution.
+        levels: the level reports.
+    """
+
+    __slots__ = ("_levels", "_norms", "x")
 
     x: FloatArray
-    levels: tuple[LevelReport, ...]
+
+    def __init__(self, x: FloatArray, levels: tuple[LevelReport, ...]) -> None:
+        _set(self, "x", x)
+        _set(self, "_levels", tuple(levels))
+        _set(self, "_norms", None)
+
+    @classmethod
+    def from_norms(cls, x: FloatArray, names: Sequence[str], norms2: Sequence[Sequence[float]],
+                   slack_tolerance: float, solve_time_s: float) -> HqpResult:
+        """The result of a cascade whose levels were all solved exactly (no QP iterations):
+        level ``i`` called ``names[i]`` with ``norms2[i] = (‖A_i x_i − b_i‖², ‖A_i x_i‖²)``,
+        relaxed when its slack exceeds ``slack_tolerance`` (1 + ‖A_i x_i‖), each reporting
+        ``solve_time_s``. The reports are made on first access."""
+        result = _new(cls)
+        _set(result, "x", x)
+        _set(result, "_levels", None)
+        _set(result, "_norms", (names, norms2, slack_tolerance, solve_time_s))
+        return result
+
+    @property
+    def levels(self) -> tuple[LevelReport, ...]:
+        """The level reports, in priority order."""
+        levels = self._levels
+        if levels is None:
+            names, norms2, tol, solve_time_s = self._norms
+            reports = []
+            for name, (eq2, value2) in zip(names, norms2, strict=True):
+                slack = math.sqrt(eq2)
+                relaxed = slack > tol * (1.0 + math.sqrt(value2))
+                reports.append(LevelReport(name, LevelStatus.RELAXED if relaxed
+                                           else LevelStatus.OPTIMAL, slack, slack, 0.0, 0,
+                                           solve_time_s))
+            levels = tuple(reports)
+            _set(self, "_levels", levels)
+        return levels
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"an HqpResult is immutable (cannot set {name!r})")
+
+    def __repr__(self) -> str:
+        return f"HqpResult(x={self.x!r}, levels={self.levels!r})"
 
     @property
     def ok(self) -> bool:
@@ -74,3 +125,7 @@ class HqpResult(NamedTuple):
             if level.name == name:
                 return level
         raise KeyError(name)
+
+
+_new = object.__new__
+_set = object.__setattr__

@@ -622,15 +622,8 @@ class HierarchicalSolver:
     def certified_result(self, names: Sequence[str], solve_time_s: float) -> HqpResult:
         """The result of a hierarchy the active-set check settled (in :meth:`check_buffers`),
         each level reporting ``solve_time_s`` and no QP iterations."""
-        tol = self.slack_tolerance
-        sqrt = math.sqrt
-        make = tuple.__new__  # the NamedTuples' own constructor, without its Python frame
-        reports = []
-        for name, (eq2, value2) in zip(names, self._norms2.tolist(), strict=True):
-            slack = sqrt(eq2)
-            status = _RELAXED if slack > tol * (1.0 + sqrt(value2)) else _OPTIMAL
-            reports.append(make(LevelReport, (name, status, slack, slack, 0.0, 0, solve_time_s)))
-        return make(HqpResult, (self._x_levels[len(names) - 1].copy(), tuple(reports)))
+        return HqpResult.from_norms(self._x_levels[len(names) - 1].copy(), names,
+                                    self._norms2.tolist(), self.slack_tolerance, solve_time_s)
 
     def _recover(
         self,

@@ -21,22 +21,7 @@ import numpy as np
 from vendemmia.errors import ConfigurationError
 from vendemmia.validation import FloatArray
 
-__all__ = ["HoldsAddresses", "forward_into"]
-
-
-class HoldsAddresses:
-    """Base of objects whose compiled code holds raw addresses of their own buffers (an
-    MjData, arrays): a copy would keep the original's addresses and write into it, so they
-    refuse to be copied or pickled; build a new one instead."""
-
-    def __copy__(self) -> None:
-        raise TypeError(f"a {type(self).__name__} cannot be copied: build a new one")
-
-    def __deepcopy__(self, memo: object) -> None:
-        raise TypeError(f"a {type(self).__name__} cannot be copied: build a new one")
-
-    def __reduce_ex__(self, protocol: object) -> None:  # type: ignore[override]
-        raise TypeError(f"a {type(self).__name__} cannot be pickled: build a new one")
+__all__ = ["forward_into"]
 
 
 def _library_path() -> str:

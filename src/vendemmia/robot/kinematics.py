@@ -19,8 +19,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vendemmia.address_table import HoldsAddresses
 from vendemmia.errors import ConfigurationError
-from vendemmia.robot.compiled_kinematics import HoldsAddresses
 from vendemmia.robot.description import RobotDescription
 from vendemmia.validation import FloatArray, as_vector
 

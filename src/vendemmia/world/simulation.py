@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import mujoco
 import numpy as np
@@ -44,7 +45,8 @@ from vendemmia.world import mjcf
 from vendemmia.world.cameras import CameraRenderer
 from vendemmia.world.depth_noise import DepthNoiseModel
 from vendemmia.world.ground_truth import GroundTruth, extract_ground_truth, peduncle_points
-from vendemmia.world.operator import OperatorConfig, SimulatedOperator
+from vendemmia.world.operator import APPROACHING, GUIDING, OperatorConfig, SimulatedOperator
+from vendemmia.world.readout import Readout
 from vendemmia.world.scenario import (
     CUT_BELOW_CANE,
     Scenario,
@@ -53,6 +55,7 @@ from vendemmia.world.scenario import (
     scenario_rng,
 )
 from vendemmia.world.state import (
+    ALL_OPEN,
     CUT_FAILED,
     CUT_OK,
     DROPPED,
@@ -65,12 +68,12 @@ from vendemmia.world.state import (
     Event,
     RobotCommand,
     WorldState,
-    WristReading,
     new_frozen,
 )
 from vendemmia.world.wrist_sensor import WristSensorConfig, WristSensors
 
 CAMERAS = ("head_camera", "left_wrist_camera", "right_wrist_camera")
+_OPERATOR_ACTING = (APPROACHING, GUIDING)  # the operator's states that may push the tool
 GRIPPER_CLOSED = 0.028
 SCISSORS_CLOSED = 0.6
 # Segmentation classes.
@@ -210,7 +213,7 @@ class VineyardSim:
         self._gripper_body = {a: m.body(f"{a}_gripper").id for a in ARMS}
         self._stem_eq = [m.equality(f"{b.name}_stem").id for b in spec.bunches]
         self._bunch_body = [m.body(b.name).id for b in spec.bunches]
-        self._sensors = WristSensors(m, self.data, ARMS, self.config.wrist_sensor)
+        sensors = WristSensors(m, ARMS, self.config.wrist_sensor)
 
         # Robot at its nominal posture.
         posture = farming_robot_description().nominal_posture
@@ -222,6 +225,7 @@ class VineyardSim:
 
         self._attached = [True] * len(spec.bunches)
         self._held: dict[str, int | None] = {a: None for a in ARMS}
+        self._held_view: Mapping[str, int | None] = MappingProxyType(dict(self._held))
         self._held_eq: dict[str, int | None] = {a: None for a in ARMS}
         self._harvested: set[int] = set()
         self._dropped: set[int] = set()
@@ -237,20 +241,22 @@ class VineyardSim:
         if not np.array_equal(self._act_ids, np.arange(first, first + N_JOINTS)):
             raise ConfigurationError("world: the joint actuators must be consecutive")
         self._ctrl_joints = self._ctrl[first:first + N_JOINTS]
-        # Per arm: its index in the wrist sensors and the qpos addresses of finger and scissors.
-        self._arm_slots = [(k, arm, int(self._finger_q[arm]), int(self._scissors_q[arm]))
-                           for k, arm in enumerate(self._sensors.arms)]
-        # MuJoCo counts NaN/Inf/huge qpos, qvel, qacc in data.warning (it checks every step).
-        self._warning_counts = self.data.warning.number
-        first = int(mujoco.mjtWarning.mjWARN_BADQPOS)  # BADQPOS, BADQVEL, BADQACC: adjacent
-        assert int(mujoco.mjtWarning.mjWARN_BADQACC) == first + 2
-        self._bad_state_warnings = slice(first, first + 3)
-        self._bad_state_seen = self._bad_state_count()
+        self._readout = Readout(
+            m, self.data, self._qadr, self._dadr, sensors,
+            np.array([[self._finger_q[a], self._scissors_q[a]] for a in sensors.arms]).ravel(),
+            np.tile([GRIPPER_CLOSED, SCISSORS_CLOSED], len(sensors.arms)),
+        )
+        self._readout.start(self._sensor_rng)
+        self._block = self._readout.block
+        self._arms = sensors.arms
+        self._arm_slots = tuple(enumerate(sensors.arms))
         self._harvested_tuple: tuple[int, ...] = ()
         self._gripper_cmd = {a: False for a in ARMS}
+        self._gripper_flags = self._scissors_flags = ALL_OPEN  # the last command's flags
         self._scissors_cmd = {a: False for a in ARMS}
         self._grasp_pending = {a: False for a in ARMS}
         self._cut_pending = {a: False for a in ARMS}
+        self._tool_closing = False  # some grasp or cut pending
         self._pushes: list[tuple[int, FloatArray, FloatArray | None]] = []
         self._wake: set[int] = set()
         self._xfrc_dirty = True
@@ -330,10 +336,28 @@ class VineyardSim:
             raise InputError("command", f"expected a RobotCommand, got {type(command).__name__}")
         m, d = self.model, self.data
         self._ctrl_joints[:] = command.joint_velocities
-        if (command.gripper_closed != self._gripper_cmd
-                or command.scissors_closed != self._scissors_cmd):
-            self._apply_tool_command(command)
+        gripper, scissors = command.gripper_closed, command.scissors_closed
+        if gripper is not self._gripper_flags or scissors is not self._scissors_flags:
+            # (commands most often share the flags of the last one: ALL_OPEN)
+            if gripper != self._gripper_cmd or scissors != self._scissors_cmd:
+                self._apply_tool_command(command)
+            self._gripper_flags, self._scissors_flags = gripper, scissors
 
+        if (self._xfrc_dirty or self._pushes or self._wake
+                or self.operator.status.state in _OPERATOR_ACTING):
+            self._apply_forces()
+        mujoco.mj_step(m, d)
+        block, diverged = self._readout.read(self._sensor_rng)
+        if diverged:
+            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN, Inf or a huge"
+                                  " value in the state)")
+        self._after_step()
+        return self._state(block)
+
+    def _apply_forces(self) -> None:
+        """The external forces of the coming step in ``xfrc_applied``: the pushes, a wake-up
+        touch, the operator's hand; cleared once nothing applies them any more."""
+        d = self.data
         xfrc = self._xfrc
         if self._xfrc_dirty or self._pushes:
             xfrc[:] = 0.0
@@ -349,18 +373,6 @@ class VineyardSim:
             xfrc[body, 3:] += np.cross(p - d.xipos[body], force)
         if self.operator.apply(d):
             self._xfrc_dirty = True
-        mujoco.mj_step(m, d)
-        bad = self._bad_state_count()
-        if bad != self._bad_state_seen:
-            self._bad_state_seen = bad
-            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN, Inf or a huge"
-                                  " value in the state)")
-        self._after_step()
-        return self._state()
-
-    def _bad_state_count(self) -> list[int]:
-        """How many times MuJoCo has found NaN, Inf or a huge value in qpos, qvel, qacc."""
-        return self._warning_counts.tolist()[self._bad_state_warnings]
 
     def _apply_tool_command(self, command: RobotCommand) -> None:
         """Gripper and scissors flags changed: edges start grasps/cuts, opening releases."""
@@ -381,6 +393,7 @@ class VineyardSim:
                 self._cut_pending[arm] = False
             self._scissors_cmd[arm] = close_s
             ctrl[self._scissors_act[arm]] = SCISSORS_CLOSED if close_s else 0.0
+        self._tool_closing = any(self._grasp_pending.values()) or any(self._cut_pending.values())
 
     def _arm_of_body(self, body: int) -> str:
         for arm, b in self._gripper_body.items():
@@ -390,13 +403,18 @@ class VineyardSim:
 
     def _after_step(self) -> None:
         d = self.data
-        for arm in ARMS:
-            if self._grasp_pending[arm] and d.qpos[self._finger_q[arm]] >= 0.9 * GRIPPER_CLOSED:
-                self._grasp_pending[arm] = False
-                self._try_grasp(arm)
-            if self._cut_pending[arm] and d.qpos[self._scissors_q[arm]] >= 0.9 * SCISSORS_CLOSED:
-                self._cut_pending[arm] = False
-                self._try_cut(arm)
+        if self._tool_closing:  # a grasp or a cut waits for its tool to close
+            for arm in ARMS:
+                if (self._grasp_pending[arm]
+                        and d.qpos[self._finger_q[arm]] >= 0.9 * GRIPPER_CLOSED):
+                    self._grasp_pending[arm] = False
+                    self._try_grasp(arm)
+                if (self._cut_pending[arm]
+                        and d.qpos[self._scissors_q[arm]] >= 0.9 * SCISSORS_CLOSED):
+                    self._cut_pending[arm] = False
+                    self._try_cut(arm)
+            self._tool_closing = (any(self._grasp_pending.values())
+                                  or any(self._cut_pending.values()))
         state = self.operator.status.state
         if state != self._operator_state:
             self._events.append(Event(self.time, OPERATOR, f"operator {state}",
@@ -424,6 +442,10 @@ class VineyardSim:
         out.append((top, top + 0.03 * down, 0.004, "rachis"))
         return out
 
+    def _set_held(self, arm: str, bunch: int | None) -> None:
+        self._held[arm] = bunch
+        self._held_view = MappingProxyType(dict(self._held))  # the states' read-only copy
+
     def _try_grasp(self, arm: str) -> None:
         if self._held[arm] is not None:
             return
@@ -444,7 +466,7 @@ class VineyardSim:
                 f"{name}_{what}").id
             eq = self.model.equality(eq_name).id
             self._activate_weld(eq, self._gripper_body[arm], body2)
-            self._held[arm] = index
+            self._set_held(arm, index)
             self._enable_contacts()
             self._held_eq[arm] = eq
             self._wake.add(self._bunch_body[index])
@@ -489,7 +511,7 @@ class VineyardSim:
         eq = self._held_eq[arm]
         if eq is not None:
             self.data.eq_active[eq] = 0
-        self._held[arm] = None
+        self._set_held(arm, None)
         self._held_eq[arm] = None
         self._wake.add(self._bunch_body[index])
         self._events.append(Event(self.time, RELEASED,
@@ -554,21 +576,11 @@ class VineyardSim:
 
     # ------------------------------------------------------------------------------ state
 
-    def _state(self) -> WorldState:
-        # Hot path (every step): few NumPy calls, no comprehensions. Every array in the state
-        # is a fresh copy, so a state kept by the caller never changes.
-        qpos = self._qpos
-        wrench, poses = self._sensors.read(self._sensor_rng)
-        item = qpos.item
-        wrist = {}
-        gripper = {}
-        scissors = {}
-        for k, arm, finger_q, scissors_q in self._arm_slots:
-            wrist[arm] = new_frozen(WristReading, force=wrench[6 * k:6 * k + 3],
-                                    torque=wrench[6 * k + 3:6 * k + 6],
-                                    sensor_to_world=poses[k])
-            gripper[arm] = item(finger_q) / GRIPPER_CLOSED
-            scissors[arm] = item(scissors_q) / SCISSORS_CLOSED
+    def _state(self, block: FloatArray | None = None) -> WorldState:
+        # Hot path (every step): the arrays of the state are made from the fresh block of the
+        # readout when they are first used.
+        if block is None:
+            block, _ = self._readout.read(self._sensor_rng)
         if len(self._events) != len(self._events_tuple):
             self._events_tuple = tuple(self._events)
         if len(self._harvested) != len(self._harvested_tuple):
@@ -576,14 +588,12 @@ class VineyardSim:
         return new_frozen(
             WorldState,
             time=self.data.time,
-            q=qpos.take(self._qadr),
-            qdot=self._qvel.take(self._dadr),
-            wrist=wrist,
-            gripper=gripper,
-            scissors=scissors,
-            held=dict(self._held),
+            held=self._held_view,
             harvested=self._harvested_tuple,
             events=self._events_tuple,
+            readout=block,
+            layout=self._block,
+            arms=self._arms,
         )
 
     @property

@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import mujoco
-import numba as nb
 import numpy as np
 
 from vendemmia.errors import InputError
@@ -69,20 +68,29 @@ class WristSensorConfig:
 
 
 class WristSensors:
-    """Reads both wrist sensors of one ``(model, data)`` pair (views bound once: fast).
+    """Both wrist sensors of one ``(model, data)`` pair: where their values are and what is
+    added to them. The reading itself is part of the world's readout
+    (:mod:`vendemmia.world.readout`), one compiled pass per step.
 
-    The noise is drawn from the caller's Generator in blocks of ``NOISE_BLOCK`` samples (one
-    sample = one draw for every axis of every arm) and used one sample per reading: the same
-    white noise as one draw per reading, without a Generator call per physics step.
+    Attributes:
+        arms: the arms, in the order of the readings.
+        sensor_index: (6 n,) indices in ``data.sensordata`` of [force; torque] per arm.
+        sites: (n,) the sensor sites (the ``{arm}_ft`` sites).
+        bias: (6 n,) the configured bias, in the order of ``sensor_index``.
+        noise: (``NOISE_BLOCK``, 6 n) a block of noise samples, one row per reading (zeros
+            without noise); :meth:`refill_noise` draws the next block in place.
+
+    The noise is drawn from the world's Generator in blocks (one sample = one draw for every
+    axis of every arm): the same white noise as one draw per reading, without a Generator
+    call per physics step.
     """
 
     NOISE_BLOCK = 256
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arms: tuple[str, ...],
+    def __init__(self, model: mujoco.MjModel, arms: tuple[str, ...],
                  config: WristSensorConfig) -> None:
         self.config = config
         self.arms = arms
-        self._data = data
         idx = []
         sites = []
         for arm in arms:
@@ -90,57 +98,22 @@ class WristSensors:
             ta = int(model.sensor(f"{arm}_wrist_torque").adr[0])
             idx.extend([*range(fa, fa + 3), *range(ta, ta + 3)])
             sites.append(model.site(f"{arm}_ft").id)
-        self._idx = np.array(idx, dtype=np.int64)
-        self._sites = np.array(sites, dtype=np.int64)
-        self._bias = np.tile(np.concatenate([config.force_bias, config.torque_bias]), len(arms))
+        self.sensor_index = np.array(idx, dtype=np.int64)
+        self.sites = np.array(sites, dtype=np.int64)
+        self.bias = np.tile(np.concatenate([config.force_bias, config.torque_bias]), len(arms))
         self._sigma = np.tile([config.force_noise] * 3 + [config.torque_noise] * 3, len(arms))
-        # The MjData buffers (they live as long as ``data``).
-        self._sensordata = data.sensordata
-        self._site_xmat = data.site_xmat
-        self._site_xpos = data.site_xpos
-        self._noise_rng: np.random.Generator | None = None
-        self._noise = np.zeros((1, self._idx.size))
-        self._noise_next = 0
-        self._zero_noise = np.zeros(self._idx.size)
+        self.noise = np.zeros((self.NOISE_BLOCK, self.sensor_index.size))
 
-    def _noise_sample(self, rng: np.random.Generator | None) -> FloatArray:
-        """The next noise sample (6 n,), zeros without noise."""
-        if not (self.config.noise and rng is not None):
-            return self._zero_noise
-        k = self._noise_next
-        if rng is not self._noise_rng or k >= self._noise.shape[0]:
-            self._noise = rng.standard_normal((self.NOISE_BLOCK, self._idx.size))
-            self._noise *= self._sigma
-            self._noise_rng = rng
-            k = 0
-        self._noise_next = k + 1
-        return self._noise[k]
+    @property
+    def noisy(self) -> bool:
+        """Whether readings carry noise."""
+        return self.config.noise
 
-    def read(self, rng: np.random.Generator | None) -> tuple[FloatArray, FloatArray]:
-        """(6 n,) [force; torque] per arm in the sensor frames, bias and noise included, and
-        (n, 4, 4) the world poses of the sensor frames; fresh arrays."""
-        wrench = np.empty(self._idx.size)
-        poses = np.empty((self._sites.size, 4, 4))
-        _read_into(self._sensordata, self._idx, self._bias, self._noise_sample(rng),
-                   self._site_xmat, self._site_xpos, self._sites, wrench, poses)
-        return wrench, poses
-
-
-@nb.njit(cache=True, nogil=True)
-def _read_into(sensordata: FloatArray, idx: np.ndarray, bias: FloatArray, noise: FloatArray,
-               site_xmat: FloatArray, site_xpos: FloatArray, sites: np.ndarray,
-               wrench: FloatArray, poses: FloatArray) -> None:
-    """The readings (sensor values + bias + noise) and the sensor sites' 4×4 world poses."""
-    for i in range(idx.shape[0]):
-        wrench[i] = sensordata[idx[i]] + bias[i] + noise[i]
-    for k in range(sites.shape[0]):
-        s = sites[k]
-        for r in range(3):
-            for c in range(3):
-                poses[k, r, c] = site_xmat[s, 3 * r + c]
-            poses[k, r, 3] = site_xpos[s, r]
-            poses[k, 3, r] = 0.0
-        poses[k, 3, 3] = 1.0
+    def refill_noise(self, rng: np.random.Generator) -> None:
+        """Draw the next block of noise samples into :attr:`noise` (no-op without noise)."""
+        if self.config.noise:
+            rng.standard_normal(out=self.noise)
+            self.noise *= self._sigma
 
 
 def gripper_weight_wrench(model: mujoco.MjModel, data: mujoco.MjData, arm: str
