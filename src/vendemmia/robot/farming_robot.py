@@ -59,6 +59,14 @@ FOREARM = 0.30  # m
 WRIST_TO_FT = 0.06  # m, from the last joint to the force/torque sensor
 FT_TO_TCP = 0.16  # m, from the sensor to the point between the fingertips
 GRIPPER_MASS = 0.8  # kg beyond the force/torque sensor (palm, fingers, scissors)
+# The travel of the finger and scissors servos (m, rad; 0 open, the end closed). The joints'
+# stops lie a little beyond both ends, so that a servo at either end holds its joint off the
+# stop: the physics then has no limit constraint to solve at rest (a step with no constraint
+# at all is ≈ 20 % cheaper).
+FINGER_TRAVEL = 0.028
+SCISSORS_TRAVEL = 0.6
+FINGER_RANGE = f"-0.002 {FINGER_TRAVEL + 0.002}"
+SCISSORS_RANGE = f"-0.05 {SCISSORS_TRAVEL + 0.05}"
 
 CAMERA_FOVY_DEG = 42.5
 CAMERA_RESOLUTION = (640, 480)
@@ -131,19 +139,22 @@ def _arm_xml(side: str) -> str:
                         <geom type="box" pos="0.04 0 0" size="0.04 0.05 0.03"
                               rgba="0.15 0.35 0.15 1" mass="{GRIPPER_MASS - 0.2}"/>
                         <body name="{p}_finger_a" pos="0.1 0.03 0">
-                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0" range="0 0.028"
+                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0"
+                                 range="{FINGER_RANGE}"
                                  damping="2" armature="0.01"/>
                           <geom type="box" pos="0.03 0 0" size="0.03 0.006 0.012"
                                 rgba="0.6 0.6 0.6 1" mass="0.05"/>
                         </body>
                         <body name="{p}_finger_b" pos="0.1 -0.03 0">
-                          <joint name="{p}_finger_b" type="slide" axis="0 1 0" range="0 0.028"
+                          <joint name="{p}_finger_b" type="slide" axis="0 1 0"
+                                 range="{FINGER_RANGE}"
                                  damping="2" armature="0.01"/>
                           <geom type="box" pos="0.03 0 0" size="0.03 0.006 0.012"
                                 rgba="0.6 0.6 0.6 1" mass="0.05"/>
                         </body>
                         <body name="{p}_scissors" pos="0.1 0 0.022">
-                          <joint name="{p}_scissors" type="hinge" axis="0 0 1" range="0 0.6"
+                          <joint name="{p}_scissors" type="hinge" axis="0 0 1"
+                                 range="{SCISSORS_RANGE}"
                                  damping="0.5" armature="0.01"/>
                           <geom type="box" pos="0.035 0 0" size="0.035 0.002 0.004"
                                 rgba="0.85 0.85 0.9 1" mass="0.1"/>
@@ -171,14 +182,12 @@ class RobotMjcf:
         actuators: the contents of ``<actuator>``.
         sensors: the contents of ``<sensor>``.
         defaults: the contents of ``<default>`` (a default class named ``robot``).
-        equalities: the contents of ``<equality>`` (the fingers move together).
     """
 
     body: str
     actuators: str
     sensors: str
     defaults: str
-    equalities: str
 
     def standalone_xml(self) -> str:
         """A complete model: the robot alone on a floor, for kinematics and tests."""
@@ -193,7 +202,6 @@ class RobotMjcf:
   </worldbody>
   <actuator>{self.actuators}</actuator>
   <sensor>{self.sensors}</sensor>
-  <equality>{self.equalities}</equality>
 </mujoco>"""
 
 
@@ -252,14 +260,18 @@ def farming_robot_mjcf() -> RobotMjcf:
     for name in HEAD_JOINTS:
         actuators.append(_velocity_actuator(name, HEAD_RATE, 50.0, 20.0))
     for side in ARMS:
-        # Position servos: ctrl 0 = open, the joint range end = closed.
-        actuators.append(
-            f'<position name="{side}_gripper" joint="{side}_finger_a" kp="400" '
-            f'ctrlrange="0 0.028" forcerange="-40 40"/>'
-        )
+        # Position servos: ctrl 0 = open, the end of the servo's travel = closed. Each finger
+        # has its own servo, commanded alike (``{side}_gripper`` and ``{side}_gripper_b``):
+        # nothing else acts on the fingers (the robot touches nothing), so they move as one
+        # without a coupling constraint.
+        for actuator, finger in ((f"{side}_gripper", "a"), (f"{side}_gripper_b", "b")):
+            actuators.append(
+                f'<position name="{actuator}" joint="{side}_finger_{finger}" kp="400" '
+                f'ctrlrange="0 {FINGER_TRAVEL}" forcerange="-40 40"/>'
+            )
         actuators.append(
             f'<position name="{side}_scissors" joint="{side}_scissors" kp="20" '
-            f'ctrlrange="0 0.6" forcerange="-10 10"/>'
+            f'ctrlrange="0 {SCISSORS_TRAVEL}" forcerange="-10 10"/>'
         )
 
     sensors = []
@@ -276,17 +288,11 @@ def farming_robot_mjcf() -> RobotMjcf:
       <geom contype="0" conaffinity="0" group="2"/>
       <site group="3"/>
     </default>"""
-    equalities = "\n    ".join(
-        f'<joint name="{side}_fingers" joint1="{side}_finger_b" joint2="{side}_finger_a" '
-        f'polycoef="0 1 0 0 0"/>'
-        for side in ARMS
-    )
     return RobotMjcf(
         body=body,
         actuators="\n    ".join(actuators),
         sensors="\n    ".join(sensors),
         defaults=defaults,
-        equalities=equalities,
     )
 
 

@@ -252,6 +252,14 @@ def finish_rgbd_into(
                 factor = min(1.0, ground_light[c])
                 lit[a * tw + b, c] = np.uint8(min(255.0, texture[a, b, c] * factor + 0.5))
     shiny = specular_towards.shape[0]
+    # Per specular light, the cosine below which its highlight, cosine^shininess times its
+    # colour, adds less than 1e-3 of a grey level to any texel: it is not computed there.
+    faint = np.zeros(shiny)
+    for q in range(shiny):
+        brightest = max(specular_colours[q, 0], specular_colours[q, 1],
+                        specular_colours[q, 2]) * 255.0
+        if brightest > 1e-3 and shininess > 0.0:
+            faint[q] = (1e-3 / brightest) ** (1.0 / shininess)
     flat_texture = texture.reshape(th * tw, texture.shape[2])
     draw_ground = paint_ground and height < 0.0
     flat_in = raw_rgb.reshape(h, 3 * w)
@@ -287,21 +295,56 @@ def finish_rgbd_into(
         ground_z = np.empty(w, dtype=np.float32)
         sin_e = np.empty(w, dtype=np.float64)
         v2 = v * v + 1.0
-        for j in range(w):
-            u = us[j]
-            rate = rate_u * u + rate_v
-            t = height / rate
-            lx = x0 + t * (x_u * u + x_v)
-            ly = y0 + t * (y_u * u + y_v)
-            on = (draw_ground & (rate < 0.0) & (abs(lx) <= ground_half[0])
-                  & (abs(ly) <= ground_half[1]) & (t >= near))
-            tu = min(max(tu0 + su * lx, 0.0), 1e9)  # ≥ 0 on the plane; clamped off it
-            tv = min(max(tv0 + sv * ly, 0.0), 1e9)
-            col = min(int((tu - int(tu)) * tw), tw - 1)
-            row = min(int((tv - int(tv)) * th), th - 1)
-            texel[j] = row * tw + col if on else -1
-            ground_z[j] = t
-            sin_e[j] = (rotation[2, 0] * u + b2) / np.sqrt(u * u + v2)
+        # The rate is linear in u: the row meets the ground (rate < 0) at one of its ends or
+        # nowhere; and only background pixels need the sky.
+        meets_ground = draw_ground and min(rate_u * us[0], rate_u * us[w - 1]) + rate_v < 0.0
+        if meets_ground:
+            shallower = np.float32(1.0 - _UNDER_GROUND)
+            for j in range(w):
+                u = us[j]
+                rate = rate_u * u + rate_v
+                t = height / rate
+                ground_z[j] = t
+                texel[j] = -1
+                # Only where the ground is in front and would show: nothing rendered there,
+                # or something rendered behind it (buried).
+                if not (rate < 0.0 and t >= near
+                        and (depth_in[j] > cut or np.float32(t) < shallower * depth_out[j])):
+                    continue
+                lx = x0 + t * (x_u * u + x_v)
+                ly = y0 + t * (y_u * u + y_v)
+                if abs(lx) <= ground_half[0] and abs(ly) <= ground_half[1]:
+                    tu = min(max(tu0 + su * lx, 0.0), 1e9)  # ≥ 0 on the plane
+                    tv = min(max(tv0 + sv * ly, 0.0), 1e9)
+                    col = min(int((tu - int(tu)) * tw), tw - 1)
+                    row = min(int((tv - int(tv)) * th), th - 1)
+                    texel[j] = row * tw + col
+        else:
+            texel[:] = -1
+        # Specular with a local viewer, for every pixel of a row that meets the ground (a
+        # pass that vectorises): the cosine n·h, h = (l + e)/‖l + e‖, e = −r/‖r‖ (to the eye).
+        cosines = np.empty((shiny, w))
+        if meets_ground:
+            for q in range(shiny):
+                l0 = specular_towards[q, 0]
+                l1 = specular_towards[q, 1]
+                l2 = specular_towards[q, 2]
+                out_q = cosines[q]
+                for j in range(w):
+                    u = us[j]
+                    r0 = rotation[0, 0] * u + b0
+                    r1 = rotation[1, 0] * u + b1
+                    r2 = rotation[2, 0] * u + b2
+                    inverse = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                    h0 = l0 + -r0 * inverse
+                    h1 = l1 + -r1 * inverse
+                    h2 = l2 + -r2 * inverse
+                    out_q[j] = (normal[0] * h0 + normal[1] * h1 + normal[2] * h2) / np.sqrt(
+                        h0 * h0 + h1 * h1 + h2 * h2)
+        if background > 0 and paint_sky:
+            for j in range(w):
+                u = us[j]
+                sin_e[j] = (rotation[2, 0] * u + b2) / np.sqrt(u * u + v2)
         shallower = np.float32(1.0 - _UNDER_GROUND)
         for j in range(w):
             empty = depth_in[j] > cut
@@ -313,25 +356,12 @@ def finish_rgbd_into(
                     row_out[j, 1] = lit[k, 1]
                     row_out[j, 2] = lit[k, 2]
                     continue
-                # Specular with a local viewer: h = (l + e)/‖l + e‖, e = −r/‖r‖ (to the eye).
-                u = us[j]
-                r0 = rotation[0, 0] * u + b0
-                r1 = rotation[1, 0] * u + b1
-                r2 = rotation[2, 0] * u + b2
-                inverse = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-                e0 = -r0 * inverse
-                e1 = -r1 * inverse
-                e2 = -r2 * inverse
                 s0 = ground_light[0]
                 s1 = ground_light[1]
                 s2 = ground_light[2]
                 for q in range(shiny):
-                    h0 = specular_towards[q, 0] + e0
-                    h1 = specular_towards[q, 1] + e1
-                    h2 = specular_towards[q, 2] + e2
-                    cosine = (normal[0] * h0 + normal[1] * h1 + normal[2] * h2) / np.sqrt(
-                        h0 * h0 + h1 * h1 + h2 * h2)
-                    if cosine > 0.0:
+                    cosine = cosines[q, j]
+                    if cosine > faint[q]:  # (below it the highlight adds < 1e-3 grey level)
                         power = cosine**shininess
                         s0 += specular_colours[q, 0] * power
                         s1 += specular_colours[q, 1] * power

@@ -1,7 +1,8 @@
 """Benchmark of the world: physics real-time factor, with and without a control tick, and
 milliseconds per RGB-D frame at 640×480 and 320×240 (``vendemmia bench sim``).
 
-Figures are medians over ``repeats`` runs. ``physics_rtf`` is the world's ``step`` (MuJoCo
+Figures are medians over ``repeats`` runs (a burst of load on a shared machine moves a
+median of five runs less than one run). ``physics_rtf`` is the world's ``step`` (MuJoCo
 step, grasp/cut logic, sensor readout, state) with a zero command; ``mujoco_rtf`` is bare
 ``mj_step``; ``control_loop_rtf`` adds the caller's control tick (state → command) to every
 step; ``rgbd_ms_*`` are medians over ``repeats × frames`` frames timed one by one, the depth
@@ -26,8 +27,8 @@ def run_sim_benchmark(
     scenario: str = "multi",
     seed: int = 0,
     sim_seconds: float = 2.0,
-    repeats: int = 3,
-    frames: int = 20,
+    repeats: int = 5,
+    frames: int = 12,
 ) -> dict[str, float]:
     """Run the benchmark and return its figures (see module docstring)."""
     sim = VineyardSim(scenario=scenario, seed=seed)

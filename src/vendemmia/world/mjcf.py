@@ -205,7 +205,7 @@ def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
     for b in spec.bunches:
         world.append(_bunch_xml(b))
 
-    equalities = [robot.equalities]
+    equalities = []
     for b in spec.bunches:
         seg = b.peduncle_length / PEDUNCLE_SEGMENTS
         equalities.append(

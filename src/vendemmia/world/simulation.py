@@ -39,7 +39,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from vendemmia.camera import RgbdFrame
 from vendemmia.errors import ConfigurationError, InputError, SimulationError
-from vendemmia.robot.farming_robot import ARMS, JOINT_NAMES, farming_robot_description
+from vendemmia.robot.farming_robot import (
+    ARMS,
+    FINGER_TRAVEL,
+    JOINT_NAMES,
+    SCISSORS_TRAVEL,
+    farming_robot_description,
+)
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
 from vendemmia.world.cameras import CameraRenderer
@@ -74,8 +80,8 @@ from vendemmia.world.wrist_sensor import WristSensorConfig, WristSensors
 
 CAMERAS = ("head_camera", "left_wrist_camera", "right_wrist_camera")
 _OPERATOR_ACTING = (APPROACHING, GUIDING)  # the operator's states that may push the tool
-GRIPPER_CLOSED = 0.028
-SCISSORS_CLOSED = 0.6
+GRIPPER_CLOSED = FINGER_TRAVEL
+SCISSORS_CLOSED = SCISSORS_TRAVEL
 # Segmentation classes.
 SEG_BACKGROUND = 0
 SEG_BUNCH = 1
@@ -204,7 +210,9 @@ class VineyardSim:
         self._qadr = m.jnt_qposadr[self._joint_ids].astype(np.intp)
         self._dadr = m.jnt_dofadr[self._joint_ids].astype(np.intp)
         self._act_ids = np.array([m.actuator(n).id for n in JOINT_NAMES], dtype=np.intp)
-        self._gripper_act = {a: m.actuator(f"{a}_gripper").id for a in ARMS}
+        # Both fingers' servos, commanded alike.
+        self._gripper_act = {a: [m.actuator(f"{a}_gripper").id, m.actuator(f"{a}_gripper_b").id]
+                             for a in ARMS}
         self._scissors_act = {a: m.actuator(f"{a}_scissors").id for a in ARMS}
         self._finger_q = {a: m.jnt_qposadr[m.joint(f"{a}_finger_a").id] for a in ARMS}
         self._scissors_q = {a: m.jnt_qposadr[m.joint(f"{a}_scissors").id] for a in ARMS}
@@ -385,7 +393,7 @@ class VineyardSim:
                 self._grasp_pending[arm] = False
                 self._release(arm)
             self._gripper_cmd[arm] = close_g
-            ctrl[self._gripper_act[arm]] = GRIPPER_CLOSED if close_g else 0.0
+            ctrl[self._gripper_act[arm]] = GRIPPER_CLOSED if close_g else 0.0  # (both)
             close_s = command.scissors_closed[arm]
             if close_s and not self._scissors_cmd[arm]:
                 self._cut_pending[arm] = True
