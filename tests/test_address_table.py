@@ -105,11 +105,11 @@ def test_owners_of_addresses_refuse_copies() -> None:
     class Owner(HoldsAddresses):
         pass
 
-    owner = Owner()
-    for action in (copy.copy, copy.deepcopy):
-        with pytest.raises(TypeError, match="cannot be copied"):
-            action(owner)
     import pickle
 
-    with pytest.raises(TypeError, match="cannot be pickled"):
-        pickle.dumps(owner)
+    for owner in (Owner(), AddressTable("test", LAYOUT, _buffers())):
+        for action in (copy.copy, copy.deepcopy):
+            with pytest.raises(TypeError, match="cannot be copied"):
+                action(owner)
+        with pytest.raises(TypeError, match="cannot be pickled"):
+            pickle.dumps(owner)

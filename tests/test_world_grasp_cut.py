@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from vendemmia.geometry import look_at_rotation
@@ -87,3 +88,34 @@ def test_bunch_released_elsewhere_is_not_harvested() -> None:
     assert target.index not in state.harvested
     assert any(e.kind == DROPPED and e.bunch == target.index for e in state.events)
     assert sim.ground_truth().target_bunch.position[2] < 0.3
+
+
+def _robot_constraint_rows(sim: VineyardSim) -> int:
+    """Constraint rows that are not a bunch hanging from its cane (those come and go as
+    the bunches fall asleep)."""
+    d, m = sim.data, sim.model
+    stems = {m.equality(f"{b.name}_stem").id for b in sim.spec.bunches}
+    return sum(1 for i in range(d.nefc)
+               if not (d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+                       and d.efc_id[i] in stems))
+
+
+def test_tools_move_as_one_and_rest_off_their_stops() -> None:
+    # Each finger has its own servo, commanded alike: they close together (within a micron)
+    # and reach the closed position; at either end of their travel the tools stay off their
+    # joint stops, so the robot adds no constraint to solve (once the bunches sleep, none is
+    # left).
+    sim = VineyardSim(scenario="visible", seed=2)
+    for _ in range(200):
+        sim.step(command())
+    assert _robot_constraint_rows(sim) == 0
+    for _ in range(250):
+        state = sim.step(command(grippers={"left": True}, scissors={"right": True}))
+    a = sim.data.joint("left_finger_a").qpos[0]
+    b = sim.data.joint("left_finger_b").qpos[0]
+    assert abs(a - b) < 1e-6 and state.gripper["left"] > 0.99 and state.scissors["right"] > 0.99
+    assert _robot_constraint_rows(sim) == 0  # closed: off the far stops too
+    for _ in range(1500):  # the bunches fall asleep: the physics has no constraint left
+        sim.step(command(grippers={"left": True}, scissors={"right": True}))
+    assert sim.data.nefc == 0
+    sim.close()

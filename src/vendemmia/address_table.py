@@ -12,8 +12,8 @@ order) and scalar ``j`` at ``table[3 * len(layout) + j]``.
 
 An :class:`AddressTable` keeps alive every array it points to (and any other object given to
 it, e.g. the MuJoCo model and data whose addresses are scalars). Its owner must not resize or
-replace those arrays; a copy of the owner would point at the original's buffers, so owners
-refuse to be copied (:class:`HoldsAddresses`).
+replace those arrays; a copy would point at the original's buffers, so tables and their
+owners refuse to be copied (:class:`HoldsAddresses`).
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ class HoldsAddresses:
         raise TypeError(f"a {type(self).__name__} cannot be pickled: build a new one")
 
 
-class AddressTable:
+class AddressTable(HoldsAddresses):
     """The int64 table of a set of buffers (see the module docstring).
 
     Args:

@@ -30,6 +30,7 @@ from vendemmia.address_table import (
     vector_i32,
     vector_i64,
 )
+from vendemmia.errors import ConfigurationError
 from vendemmia.world.wrist_sensor import WristSensors
 
 #: (name, dtype, ndim) of every buffer the readout reads, in the order of its table.
@@ -157,10 +158,11 @@ class Readout(AddressTable):
             (ctypes.c_int32 * (2 * n_warnings)).from_address(data.warning.lastinfo.ctypes.data)
         )
         first = int(mujoco.mjtWarning.mjWARN_BADQPOS)  # BADQPOS, BADQVEL, BADQACC: adjacent
-        assert int(mujoco.mjtWarning.mjWARN_BADQACC) == first + 2
+        if int(mujoco.mjtWarning.mjWARN_BADQACC) != first + 2:  # pragma: no cover - MuJoCo's
+            raise ConfigurationError("world readout: MuJoCo's bad-state warnings moved")
         self.bad_state_seen = data.warning.number[first:first + 3].astype(np.int32)
         self.sensors = sensors
-        self.block = StateBlock.for_sizes(len(qpos_index), len(sensors.arms))
+        self.block_layout = StateBlock.for_sizes(len(qpos_index), len(sensors.arms))
         buffers = {
             "qpos": data.qpos, "qvel": data.qvel,
             "qpos_index": np.ascontiguousarray(qpos_index, dtype=np.int64),
@@ -182,7 +184,7 @@ class Readout(AddressTable):
     def read(self, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
         """A fresh block of the current state, and whether the physics diverged since the
         last read; draws the next noise block from ``rng`` when this one is used up."""
-        out = np.empty(self.block.size)
+        out = np.empty(self.block_layout.size)
         flags = read_state(self.table, out)
         if flags & NOISE_USED_UP:
             self.sensors.refill_noise(rng)

@@ -240,8 +240,6 @@ class VineyardSim:
         self._rest_since: dict[int, float] = {}
         self._events: list[Event] = []
         self._events_tuple: tuple[Event, ...] = ()
-        self._qpos = self.data.qpos
-        self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
         # The joint actuators' controls: consecutive in the generated model, one slice.
@@ -255,9 +253,8 @@ class VineyardSim:
             np.tile([GRIPPER_CLOSED, SCISSORS_CLOSED], len(sensors.arms)),
         )
         self._readout.start(self._sensor_rng)
-        self._block = self._readout.block
+        self._layout = self._readout.block_layout
         self._arms = sensors.arms
-        self._arm_slots = tuple(enumerate(sensors.arms))
         self._harvested_tuple: tuple[int, ...] = ()
         self._gripper_cmd = {a: False for a in ARMS}
         self._gripper_flags = self._scissors_flags = ALL_OPEN  # the last command's flags
@@ -600,7 +597,7 @@ class VineyardSim:
             harvested=self._harvested_tuple,
             events=self._events_tuple,
             readout=block,
-            layout=self._block,
+            layout=self._layout,
             arms=self._arms,
         )
 

@@ -248,21 +248,22 @@ class WorldState:
     # The derived fields are made on first access and kept in the instance's __dict__ (a
     # frozen dataclass: written there directly).
 
+    def _part(self, key: str, part: slice) -> FloatArray:
+        """The view ``readout[part]``, made once and kept under ``key``."""
+        view = self.__dict__.get(key)
+        if view is None:
+            view = self.__dict__[key] = self.readout[part]
+        return view
+
     @property
     def q(self) -> FloatArray:
         """(21,) joint positions (rad or m)."""
-        q = self.__dict__.get("_q")
-        if q is None:
-            q = self.__dict__["_q"] = self.readout[self.layout.q]
-        return q
+        return self._part("_q", self.layout.q)
 
     @property
     def qdot(self) -> FloatArray:
         """(21,) joint velocities (rad/s or m/s)."""
-        qdot = self.__dict__.get("_qdot")
-        if qdot is None:
-            qdot = self.__dict__["_qdot"] = self.readout[self.layout.qdot]
-        return qdot
+        return self._part("_qdot", self.layout.qdot)
 
     @property
     def wrist(self) -> WristReadings:
@@ -276,17 +277,20 @@ class WorldState:
                 block[layout.poses].reshape(n, 4, 4))
         return wrist
 
+    def _tool(self, which: int) -> Mapping[str, float]:
+        """Arm → opening state in [0, 1] of its gripper (0) or scissors (1)."""
+        tools = self.readout[self.layout.tools].tolist()
+        return MappingProxyType({arm: tools[2 * k + which] for k, arm in enumerate(self.arms)})
+
     @property
     def gripper(self) -> Mapping[str, float]:
         """Arm → gripper opening state in [0, 1] (0 open, 1 closed)."""
-        tools = self.readout[self.layout.tools].tolist()
-        return MappingProxyType({arm: tools[2 * k] for k, arm in enumerate(self.arms)})
+        return self._tool(0)
 
     @property
     def scissors(self) -> Mapping[str, float]:
         """Arm → scissors state in [0, 1] (0 open, 1 closed)."""
-        tools = self.readout[self.layout.tools].tolist()
-        return MappingProxyType({arm: tools[2 * k + 1] for k, arm in enumerate(self.arms)})
+        return self._tool(1)
 
     def events_of(self, kind: str) -> list[Event]:
         """The events of one kind."""
