@@ -3,5 +3,13 @@
 from vendemmia.control.config import ControllerConfig
 from vendemmia.control.controller import SharedController
 from vendemmia.control.output import ControlOutput, ControlStatus
+from vendemmia.control.wrench import WrenchBank, WrenchProcessor
 
-__all__ = ["ControlOutput", "ControlStatus", "ControllerConfig", "SharedController"]
+__all__ = [
+    "ControlOutput",
+    "ControlStatus",
+    "ControllerConfig",
+    "SharedController",
+    "WrenchBank",
+    "WrenchProcessor",
+]

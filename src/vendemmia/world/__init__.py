@@ -7,7 +7,7 @@ the segmentation renders, for evaluation.
 
 from vendemmia.world.scenario import SCENARIO_NAMES, Scenario, SceneSpec, generate_scene
 from vendemmia.world.simulation import CAMERAS, VineyardSim, WorldConfig
-from vendemmia.world.state import RobotCommand, WorldState
+from vendemmia.world.state import RobotCommand, WorldState, WristReadings
 
 __all__ = [
     "CAMERAS",
@@ -18,5 +18,6 @@ __all__ = [
     "VineyardSim",
     "WorldConfig",
     "WorldState",
+    "WristReadings",
     "generate_scene",
 ]

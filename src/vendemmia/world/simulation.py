@@ -398,7 +398,10 @@ class VineyardSim:
                 self._cut_pending[arm] = False
             self._scissors_cmd[arm] = close_s
             ctrl[self._scissors_act[arm]] = SCISSORS_CLOSED if close_s else 0.0
-        self._tool_closing = any(self._grasp_pending.values()) or any(self._cut_pending.values())
+        self._tool_closing = self._any_tool_pending()
+
+    def _any_tool_pending(self) -> bool:
+        return any(self._grasp_pending.values()) or any(self._cut_pending.values())
 
     def _arm_of_body(self, body: int) -> str:
         for arm, b in self._gripper_body.items():
@@ -418,8 +421,7 @@ class VineyardSim:
                         and d.qpos[self._scissors_q[arm]] >= 0.9 * SCISSORS_CLOSED):
                     self._cut_pending[arm] = False
                     self._try_cut(arm)
-            self._tool_closing = (any(self._grasp_pending.values())
-                                  or any(self._cut_pending.values()))
+            self._tool_closing = self._any_tool_pending()
         state = self.operator.status.state
         if state != self._operator_state:
             self._events.append(Event(self.time, OPERATOR, f"operator {state}",
