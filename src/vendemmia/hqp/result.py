@@ -87,7 +87,7 @@ class HqpResult:
         result = _new(cls)
         _set(result, "x", x)
         _set(result, "_levels", None)
-        _set(result, "_norms", (names, norms2, slack_tolerance, solve_time_s))
+        _set(result, "_norms", (tuple(names), norms2, slack_tolerance, solve_time_s))
         return result
 
     @property
