@@ -169,7 +169,6 @@ class SharedController(HoldsAddresses):
         self._packed_targets = np.zeros((arms, TARGET_SIZE))
         self._packed_from: list[EndEffectorTarget | None] = [None] * arms
         self._hand_guided = np.zeros(arms, dtype=np.int8)
-        self._guided = [False] * arms  # the same, as Python bools
         self._offsets = np.array([0, 6 * arms, 6 * arms], dtype=np.int64)
         # The readings and results of the compiled tick, at fixed addresses (tick_table).
         self._q = np.zeros(n)
@@ -345,25 +344,16 @@ class SharedController(HoldsAddresses):
                 if target is not None and target.__class__ is not EndEffectorTarget:
                     raise InputError(f"targets[{name!r}]", "expected an EndEffectorTarget")
 
-        # The readings go straight into the compiled tick's buffers (float64 arrays of the
-        # right shape, the common case, without a call).
+        # The readings go straight into the compiled tick's buffers.
         q_array = self._q
-        if q.__class__ is np.ndarray and q.dtype is _F64 and q.shape == q_array.shape:
-            q_array[...] = q
-            problem = None
-        else:
-            problem = _read_into("q", q, q_array)
+        problem = _read_into("q", q, q_array)
         if problem is None and qdot is not None:
             problem = _read_into("qdot", qdot, self._qdot)
         if problem is None:
-            buffer = self._wrenches
             if wrenches is None:
-                buffer.fill(0.0)
-            elif (wrenches.__class__ is np.ndarray and wrenches.dtype is _F64
-                  and wrenches.shape == buffer.shape):
-                buffer[...] = wrenches
+                self._wrenches.fill(0.0)
             else:
-                problem = _read_into("wrenches", wrenches, buffer)
+                problem = _read_into("wrenches", wrenches, self._wrenches)
         if problem is None and gaze_target is not None:
             problem = _read_into("gaze_target", gaze_target, self._gaze)
             if problem is None and self._head_site < 0 and not np.isfinite(self._gaze).all():
@@ -396,12 +386,9 @@ class SharedController(HoldsAddresses):
             self._modes.update(modes)
         if targets is not None or modes is not None:
             self._settled = False
-        guided = self._guided
         for k, name in enumerate(() if self._settled else self.arm_names):
             hand_guided = self._modes[name] is _HAND_GUIDING
-            if hand_guided is not guided[k]:
-                guided[k] = hand_guided
-                self._hand_guided[k] = hand_guided
+            self._hand_guided[k] = hand_guided
             if hand_guided:
                 continue
             target = None if targets is None else targets.get(name)

@@ -77,9 +77,8 @@ BUFFERS: tuple[tuple[str, type, int], ...] = (
 #: Scalar slots after the buffers: MuJoCo's model and data addresses, the head camera's
 #: site (−1: none), and the tick's second result (levels certified).
 SCALARS = ("model", "data", "head_site", "certified_out")
-_SCALAR = {name: 3 * len(BUFFERS) + k for k, name in enumerate(SCALARS)}
-CERTIFIED_OUT = _SCALAR["certified_out"]
 _S = 3 * len(BUFFERS)  # where run_tick finds the scalar slots (a compile-time constant)
+CERTIFIED_OUT = _S + SCALARS.index("certified_out")
 
 
 @nb.njit(cache=True, nogil=True)

@@ -218,16 +218,15 @@ class WrenchProcessor:
         out[:] = self._filtered
 
     def _buffers(self) -> tuple[FloatArray, ...]:
-        """The buffers a :class:`WrenchBank` reads and writes, in :data:`_BANK_ENTRIES`
-        order."""
+        """The buffers a :class:`WrenchBank` reads and writes, in the order its compiled
+        call reads them: bias, payload force, payload moment arm, centre of mass, filter
+        state, scalars."""
         return (self._bias, self._payload_force, self._payload_moment_arm,
                 self._center_of_mass, self._filtered, self._scalars)
 
 
-# The scalars of a processor, and the buffers a bank reads of each.
+# The scalars of a processor: [tool weight (N), filter α, 1 while the filter has no state].
 _WEIGHT, _ALPHA, _FIRST = 0, 1, 2
-_BANK_ENTRIES = ("bias", "payload_force", "payload_moment_arm", "center_of_mass",
-                 "filtered", "scalars")
 
 
 class WrenchBank(HoldsAddresses):
@@ -376,8 +375,9 @@ _f64 = pointer_intrinsic(nb.types.float64)
 def _process_all(addresses: np.ndarray, readings: FloatArray, poses: FloatArray,
                  tcp: FloatArray, out: FloatArray) -> int:
     """:func:`_wrench_into` for every processor, its buffers at ``addresses`` (one row each,
-    ``_BANK_ENTRIES`` order), its filter state copied into ``out``; returns 0, or k ≥ 1 when
-    the k-th array (readings, poses, tcp, out) has the wrong shape (nothing is written)."""
+    in the order of ``WrenchProcessor._buffers``), its filter state copied into ``out``;
+    returns 0, or k ≥ 1 when the k-th array (readings, poses, tcp, out) has the wrong shape
+    (nothing is written then)."""
     n = addresses.shape[0]
     if readings.shape[0] != n or readings.shape[1] != 6:
         return 1

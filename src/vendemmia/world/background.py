@@ -262,6 +262,7 @@ def finish_rgbd_into(
             faint[q] = (1e-3 / brightest) ** (1.0 / shininess)
     flat_texture = texture.reshape(th * tw, texture.shape[2])
     draw_ground = paint_ground and height < 0.0
+    shallower = np.float32(1.0 - _UNDER_GROUND)  # nearer than this share of the depth
     flat_in = raw_rgb.reshape(h, 3 * w)
     flat_out = rgb.reshape(h, 3 * w)
     # Rows run in three passes that vectorise: depth (and which pixels are background),
@@ -299,7 +300,6 @@ def finish_rgbd_into(
         # nowhere; and only background pixels need the sky.
         meets_ground = draw_ground and min(rate_u * us[0], rate_u * us[w - 1]) + rate_v < 0.0
         if meets_ground:
-            shallower = np.float32(1.0 - _UNDER_GROUND)
             for j in range(w):
                 u = us[j]
                 rate = rate_u * u + rate_v
@@ -345,11 +345,10 @@ def finish_rgbd_into(
             for j in range(w):
                 u = us[j]
                 sin_e[j] = (rotation[2, 0] * u + b2) / np.sqrt(u * u + v2)
-        shallower = np.float32(1.0 - _UNDER_GROUND)
         for j in range(w):
             empty = depth_in[j] > cut
             k = texel[j]
-            if k >= 0 and (empty or ground_z[j] < shallower * depth_out[j]):
+            if k >= 0:  # (the ground shows here: decided in the texel pass)
                 depth_out[j] = ground_z[j]
                 if shiny == 0:
                     row_out[j, 0] = lit[k, 0]

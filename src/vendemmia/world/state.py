@@ -172,17 +172,6 @@ class WristReadings(Mapping[str, WristReading]):
         self.poses = poses
         self._readings: dict[str, WristReading] = {}
 
-    @classmethod
-    def _unchecked(cls, arms: tuple[str, ...], wrenches: FloatArray, poses: FloatArray
-                   ) -> WristReadings:
-        """An instance from arrays of the right shapes (the world's hot path)."""
-        readings = _new(cls)
-        readings.arms = arms
-        readings.wrenches = wrenches
-        readings.poses = poses
-        readings._readings = {}
-        return readings
-
     def __getitem__(self, arm: str) -> WristReading:
         reading = self._readings.get(arm)
         if reading is None:
@@ -272,7 +261,7 @@ class WorldState:
         if wrist is None:
             n = len(self.arms)
             block, layout = self.readout, self.layout
-            wrist = self.__dict__["_wrist"] = WristReadings._unchecked(
+            wrist = self.__dict__["_wrist"] = WristReadings(
                 self.arms, block[layout.wrenches].reshape(n, 6),
                 block[layout.poses].reshape(n, 4, 4))
         return wrist
