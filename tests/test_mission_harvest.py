@@ -113,9 +113,12 @@ def test_visible_is_harvested_without_help():
                     folder=None)
     attempt = _target_attempt(s, "visible", 0)
     assert attempt["bunch"] in s["harvested"]
-    assert attempt["cut_source"] == "head" and attempt["help_requests"] == 0
+    first = s["transitions"][0]
+    assert (first["from"], first["trigger"]) == ("head_scan", "cut_point")  # the head saw it
+    # (a cane the fingers closed on there may send it to a second look, never to help)
+    assert attempt["cut_source"] in ("head", "wrist") and attempt["help_requests"] == 0
     assert "hand_guiding" not in _states(s) and s["joint_limit_violations"] == 0
-    assert s["cycle_times_s"][0] <= 20.0
+    assert s["cycle_times_s"][0] <= (20.0 if attempt["cut_source"] == "head" else 30.0)
 
 
 def test_absent_operator_ends_the_bunch_safely_after_the_patience(tmp_path):
@@ -181,3 +184,4 @@ def test_reach_is_judged_by_the_arms_joint_limits():
     assert harvest.reaches("right", near)  # the target hangs on the right
     assert not harvest.reaches("right", far) and not harvest.reaches("left", far)
     harvest.close()
+

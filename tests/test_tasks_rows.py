@@ -76,12 +76,14 @@ def test_paper_gains_are_critically_damped():
         AdmittanceGains(damping=np.ones(5))
 
 
-def test_posture_holds_unbounded_joints_still():
+def test_posture_pulls_a_mobile_base_home_or_holds_it_still():
     limits = JointLimits(
         np.array([-np.inf, -1.0]), np.array([np.inf, 1.0]), -np.ones(2), np.ones(2)
     )
     rows = PostureTask([5.0, 0.5], limits, gain=2.0).rows(np.array([0.0, 0.0]))
-    np.testing.assert_allclose(rows.target, [0.0, 1.0])
+    np.testing.assert_allclose(rows.target, [10.0, 1.0])
+    held = PostureTask([5.0, 0.5], limits, gain=2.0, home_unbounded=False)
+    np.testing.assert_allclose(held.rows(np.array([0.0, 0.0])).target, [0.0, 1.0])
 
 
 def test_planar_base_row_forbids_sideways_motion():

@@ -19,8 +19,9 @@ from vendemmia.geometry import rotation_log
 from vendemmia.robot.farming_robot import JOINT_NAMES, arm_joint_names
 from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.world.operator import GUIDING, RELEASED, OperatorConfig, minimum_jerk
+from vendemmia.world.reach import tool_pose
 from vendemmia.world.simulation import VineyardSim, WorldConfig, command
-from vendemmia.world.state import CUT_OK, GRASP_OK
+from vendemmia.world.state import CUT_OK, GRASP_OK, OPERATOR
 from vendemmia.world.wrist_sensor import gripper_weight_wrench
 
 ARM = "right"
@@ -145,3 +146,26 @@ def test_operator_config_validation() -> None:
         OperatorConfig(stiffness=-1.0)
     with pytest.raises(InputError, match="site"):
         OperatorConfig(site="elbow")
+
+
+def test_operator_lets_go_when_the_bunch_it_guides_to_leaves_the_vine() -> None:
+    # The right arm holds the target at its cut pose; the operator is asked to guide the
+    # left arm to the same bunch; the right arm cuts it first.
+    sim = VineyardSim(WorldConfig(operator=OperatorConfig(reaction_delay=0.2)), "visible", 3)
+    target = sim.spec.target
+    position, rotation = _true_cut_pose(sim, target)
+    q, err, _ = tool_pose(sim.model, sim.data, sim.state().q, ARM, "tcp", position, rotation)
+    assert err < 1e-3
+    sim.set_joint_positions(q)
+    assert sim.request_help("left", target)
+    for _ in range(300):
+        sim.step(command(grippers={ARM: True}))
+    assert sim.operator.status.state == GUIDING
+    for _ in range(300):
+        state = sim.step(command(grippers={ARM: True}, scissors={ARM: True}))
+    assert any(e.kind == CUT_OK and e.bunch == target for e in state.events)
+    assert sim.operator.status.state == RELEASED
+    let_go = [e for e in state.events if e.kind == OPERATOR and "left the vine" in e.detail]
+    assert len(let_go) == 1 and let_go[0].bunch == target
+    sim.step(command(grippers={ARM: True}))
+    assert np.abs(sim.data.xfrc_applied).max() < 1e-9

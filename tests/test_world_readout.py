@@ -40,7 +40,8 @@ def _expected(sim: VineyardSim, noise_row: np.ndarray) -> dict[str, np.ndarray]:
         pose[:3, :3] = site.xmat.reshape(3, 3)
         pose[:3, 3] = site.xpos
         poses.append(pose)
-        tools.append((d.joint(f"{arm}_finger_a").qpos[0] / GRIPPER_CLOSED,
+        fingers = min(d.joint(f"{arm}_finger_{f}").qpos[0] for f in "ab")  # the least closed
+        tools.append((fingers / GRIPPER_CLOSED,
                       d.joint(f"{arm}_scissors").qpos[0] / SCISSORS_CLOSED))
     return {"q": d.qpos[sim._qadr], "qdot": d.qvel[sim._dadr], "wrenches": np.array(wrenches),
             "poses": np.array(poses), "tools": tools}

@@ -121,7 +121,7 @@ def assemble_hierarchy(
         gaze_target: the point for the head camera (3,) (m), or an empty array for none.
         gains: rows K_M, K_M/Ts, K_D, K_P, K_M/Ts + K_D (5, 6).
         limits: rows q_min, q_max, q̇_min, q̇_max, φ (5, n).
-        nominal, bounded: the posture q_nom (n,) and the joints with a finite range.
+        nominal, bounded: the posture q_nom (n,) and the joints it pulls (see PostureTask).
         posture_rows: the joints that keep a posture row when the gaze is active.
         scalars: [posture gain k, gaze gain, gaze weight].
         base: [x, y, yaw, forward] indices of a planar base (x = BASE_NONE: none).

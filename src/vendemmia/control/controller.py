@@ -207,7 +207,7 @@ class SharedController(HoldsAddresses):
         self._twists = self._results[ends[0]:ends[1]].reshape(arms, 6)
         self._poses = self._results[ends[1]:ends[2]].reshape(arms, 12)
         self._relaxation = self._results[ends[2]:]
-        self._bounded = self.posture.bounded.astype(np.int8)
+        self._bounded = self.posture.pulled.astype(np.int8)
         self._table: TickTable | None = None
         self._table_check: CheckBuffers | None = None
         self._table_layout: tuple[bool, bool] | None = None  # (q̇ measured, gaze) set in it

@@ -64,15 +64,17 @@ class HarvestSettings(_Section):
         pre_grasp_distance: m back from the cut pose along the approach direction.
         cane_clearance: m further down the stem than the cut point (perceived, or where the
             operator left the tool) the blades close, to keep the fingers off the cane.
-        lift_height: m the held bunch is raised after the cut (while it is drawn back by
-            ``pre_grasp_distance``, out of the canopy).
+        draw_back_distance: m the held bunch is drawn straight back along the approach after
+            the cut, out of the canopy (canes reach 10–20 cm toward the robot).
+        lift_height: m the held bunch is then raised.
         place_clearance: m between the container's rim and the held bunch's perceived bottom
             when it is carried over the container.
         settle_time: s the robot holds still before a camera frame is taken.
         gripper_close_time: s allowed for the fingers to close; ``scissors_close_time`` for the
             blades.
-        payload_threshold: N of new vertical load on the wrist after the cut that tells the
-            bunch is free and held (a 0.15 kg bunch weighs 1.5 N).
+        payload_threshold: N of vertical load on the wrist (processed: the gripper's weight
+            removed) after the cut that tells the fingers hold the bunch (a 0.15 kg bunch
+            weighs 1.5 N); the lift then checks the stem no longer holds it.
         arrive_tolerance: m from the goal within which a segment has arrived.
         tracking_error: m between the TCP and its target beyond which a goal is not reached.
         goal_timeout: s beyond a segment's planned duration before a goal counts as failed.
@@ -87,6 +89,7 @@ class HarvestSettings(_Section):
 
     pre_grasp_distance: Positive = 0.10
     cane_clearance: NonNegative = 0.008
+    draw_back_distance: Positive = 0.2
     lift_height: Positive = 0.03
     place_clearance: Positive = 0.05
     settle_time: NonNegative = 0.3

@@ -166,7 +166,7 @@ class Harvest:
                                    modes=modes, gaze_target=self._smooth_gaze())
         if modes is not None:
             self.modes.update(modes)
-        self._check(out, switched=modes is not None)
+        self._check(out, switched=() if modes is None else tuple(modes))
         if self.observers.on_tick is not None:
             self.observers.on_tick(TickLog(state.time, state, self.wrenches.copy(),
                                            self.tcp_poses.copy(), targets or {}, out.qdot,
@@ -188,9 +188,9 @@ class Harvest:
             self._gaze_command += alpha * (self.gaze - self._gaze_command)
         return self._gaze_command
 
-    def _check(self, out: ControlOutput, switched: bool) -> None:
+    def _check(self, out: ControlOutput, switched: tuple[str, ...]) -> None:
         """Bookkeeping of one control output: safe stop after repeated rejections, joint
-        limits, the TCP twist's jump at a mode switch."""
+        limits, the TCP twist's jump at a mode switch (of the arms that switched)."""
         if out.status is ControlStatus.INPUT_REJECTED:
             self.rejected_ticks += 1
             if self.rejected_ticks >= MAX_REJECTED_TICKS and not self.machine.finished:
@@ -200,13 +200,13 @@ class Harvest:
         self.rejected_ticks = 0
         self.tcp_poses = out.tcp_pose_array
         if switched:
-            jump = float(np.max(np.linalg.norm(out.tcp_twists[:, :3] - self.last_twists[:, :3],
-                                               axis=1)))
-            self.max_switch_jump = max(self.max_switch_jump, jump)
+            rows = [self.arms.index(a) for a in switched]
+            jump = np.linalg.norm(out.tcp_twists[rows, :3] - self.last_twists[rows, :3], axis=1)
+            self.max_switch_jump = max(self.max_switch_jump, float(np.max(jump)))
         self.last_twists = out.tcp_twists
         lower, upper = self._bounds
-        if not (np.all(lower[0] <= self.state.q) and np.all(self.state.q <= upper[0])
-                and np.all(lower[1] <= out.qdot) and np.all(out.qdot <= upper[1])):
+        if (lower[0] > self.state.q).any() or (self.state.q > upper[0]).any() \
+                or (lower[1] > out.qdot).any() or (out.qdot > upper[1]).any():
             self.joint_limit_violations += 1
 
     def run(self, every: Callable[[], None] | None = None, period: int = 250) -> None:
@@ -226,6 +226,10 @@ class Harvest:
         """The arm's TCP pose at the current tick (world)."""
         p = self.tcp_poses[self.arms.index(arm)]
         return Pose(p[:3].copy(), p[3:12].reshape(3, 3).copy())
+
+    def tcp_position(self, arm: str) -> FloatArray:
+        """The arm's TCP position at the current tick (m, world; a view of this tick's poses)."""
+        return self.tcp_poses[self.arms.index(arm), :3]
 
     def tcp_quaternion(self, arm: str) -> FloatArray:
         """The arm's TCP orientation (w, x, y, z)."""

@@ -8,6 +8,7 @@ trajectory, the tools, the gaze. Times are simulated seconds.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,8 +29,16 @@ if TYPE_CHECKING:
 ROW_GAZES = (np.array([0.8, -0.3, 1.2]), np.array([0.8, 0.0, 1.2]), np.array([0.8, 0.3, 1.2]))
 SAME_BUNCH = 0.08  # m between perceived centres taken for the same bunch
 HEAD_STILL = 0.02  # rad/s: the head is still enough for a frame
-STEM_CLOSURE = 0.7  # fingers closed on a stem close at least this far (thicker: not a stem)
+# The fingers' closure (0 open, 1 at the servo's closed end) from which the gripper counts as
+# closed on a stem: a hanging stem gives way and lets them close to 90–120 %; a cane or the
+# berries stop them short (30–85 %), where the fingers hold nothing and a cut would drop it.
+STEM_CLOSURE = 0.9
 LOAD_LOST_TIME = 0.5  # s without the bunch's load before it counts as lost
+# N of force change, held for STEM_HOLDS_TIME s, while the bunch is drawn out that means the
+# stem still holds it (a stem tears at about 80 N: see world/tool_rules.py; a brush against a
+# cane or the blades opening give shorter spikes)
+STEM_HOLDS_FORCE = 25.0
+STEM_HOLDS_TIME = 0.2
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
 
 
@@ -44,11 +53,12 @@ class Steps:
         self.target: BunchPerception | None = None
         self.grasp: Pose | None = None
         self.release = ReleaseDetector(harvest.config.release)
-        self.baseline_lift = 0.0  # N, the wrist's vertical load before the cut
-        self.closure = 0.0  # the fingers' closure (0 open, 1 closed) before the cut
+        self.cut_wrench = np.zeros(3)  # N, the wrist's force when the cut was judged done
         self._let_go_pose: Pose | None = None  # the TCP when the operator's force went quiet
         self._loaded_at = 0.0  # s, when the carried bunch's load was last felt
+        self._pulled_since: float | None = None  # s, since when the lift pulls hard
         self._carry_goals: list[Pose] = []
+        self._goal: Pose | None = None  # the current state's goal, planned on entering
         self._entered = ""
         self._stiffness = float(np.min(harvest.controller.config.gains.stiffness[:3]))  # N/m
         self._handlers = {name: getattr(self, f"_{name}") for name in harvest.machine.states}
@@ -85,12 +95,13 @@ class Steps:
         if entering:
             h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
             return None
-        error = float(np.linalg.norm(h.tcp_pose(self.arm).position - h.motion.position(h.time)))
+        tcp = h.tcp_position(self.arm)
+        error = math.dist(tcp, h.motion.position(h.time))
         if error > s.tracking_error:
             self.failure = f"tracking error {error * 100:.1f} cm"
             return "goal_failed"
         if h.motion.arrived(h.time):
-            final = float(np.linalg.norm(h.tcp_pose(self.arm).position - goal.position))
+            final = math.dist(tcp, goal.position)
             # The admittance gives way to a steady load by f/K_P (Eq. 15 at rest).
             give = float(np.linalg.norm(h.wrench(self.arm)[:3])) / self._stiffness
             if final <= s.arrive_tolerance + give:
@@ -282,8 +293,10 @@ class Steps:
     # ------------------------------------------------------------------ the harvest
 
     def _pre_grasp(self, state: WorldState, entering: bool) -> None:
-        goal = plan.pre_grasp_pose(self.grasp, self.h.config.harvest.pre_grasp_distance)
-        result = self._move(goal, entering)
+        if entering:
+            distance = self.h.config.harvest.pre_grasp_distance
+            self._goal = plan.pre_grasp_pose(self.grasp, distance)
+        result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "at pre-grasp")
 
@@ -293,57 +306,91 @@ class Steps:
             self.fire(result, self.failure if result == "goal_failed" else "at the cut pose")
 
     def _close_gripper(self, state: WorldState, entering: bool) -> None:
+        """Close the fingers; stopped short of a stem's closure, they are on something
+        thicker (a cane, berries) and the blades stay open: cutting now would drop the
+        bunch."""
         h = self.h
         if entering:
             h.gaze = self.grasp.position.copy()
             self.grippers_open()
             h.grippers[self.arm] = True
-        if self._in_state() >= h.config.harvest.gripper_close_time:
-            self.baseline_lift = float(h.wrench(self.arm)[2])
-            self.closure = float(state.gripper[self.arm])
-            self.fire("closed", f"gripper {state.gripper[self.arm]:.0%} closed")
+        if self._in_state() < h.config.harvest.gripper_close_time:
+            return
+        closure = float(state.gripper[self.arm])  # 0 open, 1 closed
+        if closure >= STEM_CLOSURE:
+            self.fire("closed", f"gripper {closure:.0%} closed")
+            return
+        self.attempt.cut_attempts += 1
+        self._cut_failed(f"the fingers stopped at {closure:.0%} of their travel: "
+                         "something thicker than a stem is between them")
 
     def _cut(self, state: WorldState, entering: bool) -> None:
+        """The blades close; a load on the wrist (the processed wrench has the gripper's own
+        weight removed: a free wrist reads about 0) means the fingers hold something that
+        weighs. The fingers may carry part of the bunch before the cut, and a cane may push
+        on them, so the lift then tells a freed bunch from a stem that still holds it."""
         h, s = self.h, self.h.config.harvest
         if entering:
             h.scissors[self.arm] = True
             self.attempt.cut_attempts += 1
         if self._in_state() < s.scissors_close_time + s.settle_time:
             return
-        load = float(h.wrench(self.arm)[2]) - self.baseline_lift
-        closed = self.closure  # where the fingers stopped, before the cut
-        if load >= s.payload_threshold and closed >= STEM_CLOSURE:
+        wrench = h.wrench(self.arm)
+        load = float(wrench[2])
+        if load >= s.payload_threshold:
             h.scissors[self.arm] = False
-            self.fire("bunch_held", f"new load {load:.2f} N on the wrist: the bunch is free")
+            self.cut_wrench = np.array(wrench[:3], dtype=float)
+            self.fire("bunch_held", f"a load of {load:.2f} N on the wrist: the bunch is held")
             return
+        self._cut_failed(f"no load after the cut ({load:.2f} N)")
+
+    def _cut_failed(self, reason: str) -> None:
+        """Open the tools; look again while retries are left, else ask for help."""
         self.grippers_open()
-        reason = (f"no new load after the cut ({load:.2f} N)" if closed >= STEM_CLOSURE else
-                  f"the fingers stopped at {closed:.0%} of their travel: no stem between them")
-        if self.attempt.cut_attempts <= s.cut_retries:
+        if self.attempt.cut_attempts <= self.h.config.harvest.cut_retries:
             self.fire("cut_failed", reason + ": look again")
         else:
             self.fire("cut_failed_again", reason + f" after {self.attempt.cut_attempts} cuts")
 
     def _back_off(self, state: WorldState, entering: bool) -> None:
-        goal = plan.pre_grasp_pose(self.grasp, self.h.config.harvest.pre_grasp_distance)
-        result = self._move(goal, entering)
+        if entering:
+            distance = self.h.config.harvest.pre_grasp_distance
+            self._goal = plan.pre_grasp_pose(self.grasp, distance)
+        result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "backed off")
 
     def _carrying(self) -> bool:
-        """Whether the bunch's load is on the wrist, or has been within LOAD_LOST_TIME (a
-        bunch brushing past something is not lost)."""
-        load = float(self.h.wrench(self.arm)[2]) - self.baseline_lift
-        if load >= 0.5 * self.h.config.harvest.payload_threshold:
+        """Whether the bunch's load is on the wrist, or has been within LOAD_LOST_TIME. The
+        load is gone when the wrist reads next to nothing on every axis: a bunch brushing past
+        something, or the gripper pressed against a cane, is not lost."""
+        force = self.h.wrench(self.arm)[:3]
+        if (float(force[2]) >= 0.5 * self.h.config.harvest.payload_threshold
+                or float(np.linalg.norm(force)) >= self.h.config.harvest.payload_threshold):
             self._loaded_at = self.h.time
         return self.h.time - self._loaded_at < LOAD_LOST_TIME
 
     def _lift(self, state: WorldState, entering: bool) -> None:
+        """Draw the bunch straight back out of the canopy along the approach, then raise it
+        (raising it first would bring the gripper up against the cane the bunch hung from).
+        A pull that grows while it is drawn back means the stem was not cut."""
+        s = self.h.config.harvest
         if entering:
             self._loaded_at = self.h.time
-        s = self.h.config.harvest
-        if self._carry(plan.lift_pose(self.grasp, s.pre_grasp_distance, s.lift_height),
-                       entering):
+            self._pulled_since = None
+            self._carry_goals = [plan.pre_grasp_pose(self.grasp, s.draw_back_distance),
+                                 plan.lift_pose(self.grasp, s.draw_back_distance,
+                                                s.lift_height)]
+        if len(self._carry_goals) > 1:
+            pull = float(np.linalg.norm(self.h.wrench(self.arm)[:3] - self.cut_wrench))
+            if pull <= STEM_HOLDS_FORCE:
+                self._pulled_since = None
+            elif self._pulled_since is None:
+                self._pulled_since = self.h.time
+            elif self.h.time - self._pulled_since >= STEM_HOLDS_TIME:
+                self._cut_failed(f"the stem still holds the bunch (a pull of {pull:.1f} N)")
+                return
+        if self._carry_through(entering):
             self.fire("arrived", "drawn out of the canopy")
 
     def _to_container(self, state: WorldState, entering: bool) -> None:
@@ -366,12 +413,18 @@ class Steps:
                 if over > place.position[2]:
                     self._carry_goals.insert(0, Pose(np.array([*place.position[:2], over]),
                                                      place.rotation))
-        arrived = self._carry(self._carry_goals[0], entering, c)
+        if self._carry_through(entering, c):
+            self.fire("arrived", "over the container")
+
+    def _carry_through(self, entering: bool, container=None) -> bool:
+        """Follow :attr:`_carry_goals` one after the other holding the bunch; True once at
+        the last (see :meth:`_carry`)."""
+        arrived = self._carry(self._carry_goals[0], entering, container)
         if arrived and len(self._carry_goals) > 1:
             self._carry_goals.pop(0)
-            self._carry(self._carry_goals[0], True, c)
-        elif arrived:
-            self.fire("arrived", "over the container")
+            self._carry(self._carry_goals[0], True, container)
+            return False
+        return arrived
 
     def _carry(self, goal: Pose, entering: bool, container=None) -> bool:
         """Follow ``goal`` holding the bunch; True once there. The load gone means the bunch

@@ -5,7 +5,8 @@ by :func:`read_state` into one fresh float64 block, laid out as :class:`StateBlo
 
     q (21) | q̇ (21) | wrist readings (arms × 6: force, torque; sensor frame, bias and noise
     added) | wrist sensor poses (arms × 16: 4×4, row-major, sensor → world) | tool openings
-    (arms × 2: gripper, scissors; 0 open, 1 closed)
+    (arms × 2: gripper, scissors; 0 open, 1 closed; the gripper's is its least-closed
+    finger's: a finger held off by something between the jaws holds the gripper open)
 
 The same pass compares MuJoCo's counts of NaN/Inf/huge values in qpos, q̇ and qacc with the
 last ones seen (MuJoCo checks the state every step), and moves on to the next row of the
@@ -46,7 +47,7 @@ BUFFERS = (
     ("site_xpos", np.float64, 2),
     ("site_xmat", np.float64, 2),
     ("sensor_sites", np.int64, 1),
-    ("tool_qpos_index", np.int64, 1),  # per arm: gripper finger, scissors
+    ("tool_qpos_index", np.int64, 1),  # per tool, two joints: the fingers, the scissors twice
     ("tool_closed", np.float64, 1),  # the closed position of each
     ("warnings", np.int32, 1),  # MjData.warning as (lastinfo, number) pairs
     ("bad_state_seen", np.int32, 1),  # the last counts of the three bad-state warnings
@@ -119,8 +120,8 @@ def read_state(table: np.ndarray, out: np.ndarray) -> int:
             out[k + 12 + r] = 0.0
         out[k + 15] = 1.0
         k += 16
-    for i in range(tool_index.shape[0]):
-        out[k + i] = qpos[tool_index[i]] / tool_closed[i]
+    for i in range(tool_closed.shape[0]):
+        out[k + i] = min(qpos[tool_index[2 * i]], qpos[tool_index[2 * i + 1]]) / tool_closed[i]
 
     flags = 0
     first = table[s]
@@ -145,8 +146,10 @@ class Readout(AddressTable):
         model, data: the world's MuJoCo model and data (kept alive here).
         qpos_index, dof_index: the robot's joints in ``qpos`` and ``qvel``.
         sensors: the wrist sensors (their noise block is read in place).
-        tool_qpos_index: per arm, the qpos index of the gripper finger and of the scissors.
-        tool_closed: the closed position of each of those.
+        tool_qpos_index: per tool (per arm: the gripper, the scissors), the qpos indices of
+            its two joints (the fingers; the scissors' joint twice): the reading is the
+            smaller travel.
+        tool_closed: the closed position of each tool.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, qpos_index: np.ndarray,

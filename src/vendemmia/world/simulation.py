@@ -250,7 +250,8 @@ class VineyardSim:
         self._gripper_act = {a: [m.actuator(f"{a}_gripper").id, m.actuator(f"{a}_gripper_b").id]
                              for a in ARMS}
         self._scissors_act = {a: m.actuator(f"{a}_scissors").id for a in ARMS}
-        self._finger_q = {a: m.jnt_qposadr[m.joint(f"{a}_finger_a").id] for a in ARMS}
+        self._finger_q = {a: [m.jnt_qposadr[m.joint(f"{a}_finger_{f}").id] for f in "ab"]
+                          for a in ARMS}
         self._scissors_q = {a: m.jnt_qposadr[m.joint(f"{a}_scissors").id] for a in ARMS}
         self._tcp = {a: m.site(f"{a}_tcp").id for a in ARMS}
         self._blade = {a: m.site(f"{a}_blade").id for a in ARMS}
@@ -288,7 +289,8 @@ class VineyardSim:
         self._ctrl_joints = self._ctrl[first:first + N_JOINTS]
         self._readout = Readout(
             m, self.data, self._qadr, self._dadr, sensors,
-            np.array([[self._finger_q[a], self._scissors_q[a]] for a in sensors.arms]).ravel(),
+            np.array([[*self._finger_q[a], self._scissors_q[a], self._scissors_q[a]]
+                      for a in sensors.arms]).ravel(),
             np.tile([GRIPPER_CLOSED, SCISSORS_CLOSED], len(sensors.arms)),
         )
         self._readout.start(self._sensor_rng)
@@ -493,8 +495,9 @@ class VineyardSim:
         """Whether ``arm``'s closing ``tool`` ("fingers" or "scissors") has closed (then its
         rule decides); one that could not close in ``TOOL_CLOSE_TIMEOUT`` is blocked by
         something too big or too hard between its jaws: the attempt fails, saying so."""
-        if tool == "fingers":
-            travel, kind = self.data.qpos[self._finger_q[arm]] / GRIPPER_CLOSED, GRASP_FAILED
+        if tool == "fingers":  # the least-closed finger: one held off holds the jaws open
+            travel = float(self.data.qpos[self._finger_q[arm]].min()) / GRIPPER_CLOSED
+            kind = GRASP_FAILED
         else:
             travel, kind = self.data.qpos[self._scissors_q[arm]] / SCISSORS_CLOSED, CUT_FAILED
         if travel >= 0.9:
@@ -686,11 +689,18 @@ class VineyardSim:
                                   bunch=index))
 
     def _free(self, index: int) -> None:
-        """Bunch ``index`` leaves the vine (cut or torn)."""
+        """Bunch ``index`` leaves the vine (cut or torn); an operator guiding the tool to it
+        lets go (there is no stem left to guide to)."""
         self.data.eq_active[self._stem_eq[index]] = 0
         self._attached[index] = False
         self._wake.add(self._bunch_body[index])
         self._rest_since.pop(index, None)
+        operator = self.operator.status
+        if operator.bunch == index and operator.state in _OPERATOR_ACTING:
+            self.operator.cancel()
+            self._events.append(Event(self.time, OPERATOR, f"operator lets go: "
+                                      f"{self.spec.bunches[index].name} left the vine",
+                                      arm=operator.arm, bunch=index))
 
     def _check_stems(self) -> None:
         """Tear every peduncle pulled beyond ``break_force``: the pull is the force of its
