@@ -104,13 +104,18 @@ def rotation_exp(rotation_vector: FloatArray) -> FloatArray:
 
 
 def quat_to_matrix(quaternion: ArrayLike) -> FloatArray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first.
+
+    (In plain floats: the trajectory's samples call it 500 times a second, and arithmetic on
+    NumPy scalars costs about four times as much.)
+    """
+    w, x, y, z = np.asarray(quaternion, dtype=float).tolist()
+    s = 2.0 / (w * w + x * x + y * y + z * z)
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+            [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
+            [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
         ]
     )
 
