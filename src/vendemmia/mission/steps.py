@@ -325,24 +325,17 @@ class Steps:
                          "something thicker than a stem is between them")
 
     def _cut(self, state: WorldState, entering: bool) -> None:
-        """The blades close; a load on the wrist (the processed wrench has the gripper's own
-        weight removed: a free wrist reads about 0) means the fingers hold something that
-        weighs. The fingers may carry part of the bunch before the cut, and a cane may push
-        on them, so the lift then tells a freed bunch from a stem that still holds it."""
+        """Close the blades. Whether the bunch came free is told out of the canopy (see
+        :meth:`_lift`): here a cane pressing on the gripper, or the fingers carrying part of
+        the bunch before the cut, blur what the wrist feels."""
         h, s = self.h, self.h.config.harvest
         if entering:
             h.scissors[self.arm] = True
             self.attempt.cut_attempts += 1
-        if self._in_state() < s.scissors_close_time + s.settle_time:
-            return
-        wrench = h.wrench(self.arm)
-        load = float(wrench[2])
-        if load >= s.payload_threshold:
+        if self._in_state() >= s.scissors_close_time + s.settle_time:
             h.scissors[self.arm] = False
-            self.cut_wrench = np.array(wrench[:3], dtype=float)
-            self.fire("bunch_held", f"a load of {load:.2f} N on the wrist: the bunch is held")
-            return
-        self._cut_failed(f"no load after the cut ({load:.2f} N)")
+            self.cut_wrench = np.array(h.wrench(self.arm)[:3], dtype=float)
+            self.fire("cut_made", "blades closed: draw the bunch out")
 
     def _cut_failed(self, reason: str) -> None:
         """Open the tools; look again while retries are left, else ask for help."""
@@ -373,25 +366,46 @@ class Steps:
     def _lift(self, state: WorldState, entering: bool) -> None:
         """Draw the bunch straight back out of the canopy along the approach, then raise it
         (raising it first would bring the gripper up against the cane the bunch hung from).
-        A pull that grows while it is drawn back means the stem was not cut."""
-        s = self.h.config.harvest
+
+        A pull that stays high while it is drawn back means the stem was not cut; out of the
+        canopy, its weight on the wrist (the processed wrench has the gripper's own removed:
+        a free wrist reads about 0) tells that the fingers hold it."""
+        h, s = self.h, self.h.config.harvest
         if entering:
-            self._loaded_at = self.h.time
             self._pulled_since = None
             self._carry_goals = [plan.pre_grasp_pose(self.grasp, s.draw_back_distance),
                                  plan.lift_pose(self.grasp, s.draw_back_distance,
                                                 s.lift_height)]
-        if len(self._carry_goals) > 1:
-            pull = float(np.linalg.norm(self.h.wrench(self.arm)[:3] - self.cut_wrench))
-            if pull <= STEM_HOLDS_FORCE:
-                self._pulled_since = None
-            elif self._pulled_since is None:
-                self._pulled_since = self.h.time
-            elif self.h.time - self._pulled_since >= STEM_HOLDS_TIME:
-                self._cut_failed(f"the stem still holds the bunch (a pull of {pull:.1f} N)")
-                return
-        if self._carry_through(entering):
-            self.fire("arrived", "drawn out of the canopy")
+        if len(self._carry_goals) == 1:  # drawn out, held: raise it
+            if self._carry_through(entering):
+                self.fire("arrived", "drawn out of the canopy")
+            return
+        if self._stem_holds():
+            return
+        result = self._move(self._carry_goals[0], entering)
+        if result is None:
+            return
+        load = float(h.wrench(self.arm)[2])
+        if load < s.payload_threshold:
+            self._cut_failed(f"no load once drawn out ({load:.2f} N): the fingers hold "
+                             "nothing")
+            return
+        self._carry_goals.pop(0)
+        self._loaded_at = h.time
+        self._carry_through(True)
+
+    def _stem_holds(self) -> bool:
+        """True (and the cut failed) once the pull against the draw-back stayed above
+        STEM_HOLDS_FORCE for STEM_HOLDS_TIME."""
+        pull = float(np.linalg.norm(self.h.wrench(self.arm)[:3] - self.cut_wrench))
+        if pull <= STEM_HOLDS_FORCE:
+            self._pulled_since = None
+        elif self._pulled_since is None:
+            self._pulled_since = self.h.time
+        elif self.h.time - self._pulled_since >= STEM_HOLDS_TIME:
+            self._cut_failed(f"the stem still holds the bunch (a pull of {pull:.1f} N)")
+            return True
+        return False
 
     def _to_container(self, state: WorldState, entering: bool) -> None:
         """Over the container, the bunch's bottom ``place_clearance`` above the rim; a bunch
