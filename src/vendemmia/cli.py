@@ -2,6 +2,8 @@
 
     vendemmia harvest [--scenario S] [--seed N | --seeds A-B] [--config FILE] [--out DIR]
                       [--viewer] [--video] [--no-record]
+    vendemmia campaign SPEC [--workers K] [--ray ADDRESS|local] [--store PATH] [--out DIR]
+                       [--retry-failed]
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
     vendemmia eval perception [--scenes N] [--seed S] [--json PATH]
@@ -14,6 +16,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +107,49 @@ def _harvest(args: argparse.Namespace) -> int:
     return 0 if all(s["status"] == "completed" for s in summaries) else 1
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from vendemmia.campaign.campaign import run_campaign
+    from vendemmia.campaign.console import (
+        campaign_progress,
+        campaign_table,
+        failures_table,
+        faults_table,
+    )
+    from vendemmia.campaign.spec import load_spec
+    from vendemmia.errors import InputError
+
+    spec = load_spec(args.spec)
+    if args.workers < 1:
+        raise InputError("workers", f"expected at least 1, got {args.workers}")
+    out = Path(args.out) if args.out else Path("campaigns") / spec.name
+    store = Path(args.store) if args.store else out / "campaign.sqlite"
+    console = Console()
+    where = f"Ray {args.ray}" if args.ray else f"{args.workers} local worker(s)"
+    with ExitStack() as stack:
+        bar: dict[str, Any] = {}
+
+        def start(total: int, done: int) -> None:
+            console.print(f"campaign {spec.name}: {total} runs, {done} already in {store}; "
+                          f"running {total - done} on {where}")
+            bar["update"] = stack.enter_context(
+                campaign_progress(console, spec.name, total, done))
+
+        report = run_campaign(spec, store, out, workers=args.workers, ray_address=args.ray,
+                              retry_failed=args.retry_failed, on_start=start,
+                              on_result=lambda r: bar["update"](r))
+    console.print(campaign_table(report))
+    for table in (faults_table(report), failures_table(report)):
+        if table is not None:
+            console.print(table)
+    timing = report["timing"]
+    console.print(f"{timing['runs_executed']} runs in {timing['wall_s']:.0f} s "
+                  f"({timing['runs_per_minute'] or 0:.1f} runs/min, {timing['backend']}); "
+                  f"wrote {out / 'campaign.json'}, {out / 'campaign.png'}; store {store}")
+    return 0 if report["failed_runs"] == 0 and report["missing_runs"] == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``vendemmia`` command."""
     parser = argparse.ArgumentParser(
@@ -127,6 +173,22 @@ def build_parser() -> argparse.ArgumentParser:
                          help="no bag and no figures (faster)")
     harvest.add_argument("--json", metavar="PATH", help="also write the summary here")
     harvest.set_defaults(handler=_harvest)
+
+    campaign = commands.add_parser(
+        "campaign", help="many harvests over scenarios × seeds × variants, with faults")
+    campaign.add_argument("spec", metavar="SPEC", help="the campaign's TOML or YAML file")
+    campaign.add_argument("--workers", type=int, default=1,
+                          help="local worker processes (or the CPUs of --ray local)")
+    campaign.add_argument("--ray", metavar="ADDRESS",
+                          help="run on a Ray cluster: its address, or 'local' to start one")
+    campaign.add_argument("--store", metavar="PATH",
+                          help="the SQLite store (default: OUT/campaign.sqlite)")
+    campaign.add_argument("--out", metavar="DIR",
+                          help="campaign.json, campaign.png, the runs (default: "
+                               "campaigns/<name>)")
+    campaign.add_argument("--retry-failed", action="store_true",
+                          help="run again the runs stored as failed")
+    campaign.set_defaults(handler=_campaign)
 
     bench = commands.add_parser("bench", help="benchmarks that print figures")
     bench_kind = bench.add_subparsers(dest="kind", required=True)

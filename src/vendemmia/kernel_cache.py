@@ -8,7 +8,7 @@ package's sources (``kernels-<digest>``): after any change to any of them, a new
 is used and everything is compiled again; old and new code never share a cache file, even
 in processes that were already running when the sources changed. The layers above the
 compiled code (:data:`ABOVE_KERNELS`: the mission, its records and trajectories,
-perception, the benchmarks and the command line) are left out of the digest: dependencies
+perception, the benchmarks, campaigns and the command line) are left out of the digest: dependencies
 point one way, so no compiled kernel imports them (a test checks it), and editing them
 does not compile the kernels again.
 
@@ -30,7 +30,8 @@ from numba.core import caching
 PACKAGE_DIR = Path(__file__).resolve().parent
 KEEP = 3  # kernel directories kept (older ones are removed at registration)
 # Top-level entries of the package that no compiled kernel depends on.
-ABOVE_KERNELS = frozenset({"mission", "record", "motion", "perception", "bench", "cli.py"})
+ABOVE_KERNELS = frozenset({"mission", "record", "motion", "perception", "bench", "campaign",
+                           "cli.py"})
 
 
 def sources_digest(package_dir: Path = PACKAGE_DIR) -> str:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -31,6 +31,8 @@ from vendemmia.errors import InputError
 
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
 
 
 class _Section(BaseModel):
@@ -114,13 +116,56 @@ class RecordSettings(_Section):
 class FaultSettings(_Section):
     """Faults injected on purpose (tests, campaigns); none by default.
 
+    The wrench and camera faults are applied by :mod:`vendemmia.mission.faults` between
+    what the world senses and what the mission sees; the operator faults configure the
+    simulated operator. Times are simulated seconds from the start of the run.
+
     Attributes:
         cut_miss: m by which the first ``cut_miss_count`` perceived cut poses are shifted back
             along the approach, so that the jaws stop short of the stem and the cut fails.
+        wrench_noise: N, RMS of white noise added to the force readings during a burst;
+            ``wrench_noise_torque`` N·m, to the torque readings.
+        wrench_noise_start: s, when the first burst starts; ``wrench_noise_duration`` s, how
+            long each lasts (0: no burst); ``wrench_noise_period`` s between burst starts
+            (0: a single burst).
+        wrench_nan_at: s, when the readings become NaN (None: never), for
+            ``wrench_nan_ticks`` ticks of 2 ms.
+        wrench_bias: (3,) N added to the force readings (sensor frame) from
+            ``wrench_bias_at`` s on, after the bias was tared (a drift); ``wrench_bias_torque``
+            (3,) N·m likewise.
+        wrench_arms: which wrists the wrench faults hit: ``both``, ``left`` or ``right``.
+        frame_drop: numbers (1, 2, … in the order taken) of the camera frames lost (they
+            arrive black, with no valid depth); ``frame_drop_rate`` the probability that any
+            other frame is lost (seeded by the run's seed).
+        depth_invalid: numbers of the frames whose depth is all invalid (0); the colour image
+            is kept; ``depth_invalid_rate`` likewise a probability per frame.
+        operator_delay: s from the request for help to the operator's grasp (None: the
+            world's default, 1.5 s): an operator who arrives late.
+        operator_never: the operator never comes (asked, nobody answers).
+        operator_lets_go_after: s of guiding after which the operator lets go, wherever the
+            tool is (None: the world's default patience, 40 s).
     """
 
     cut_miss: NonNegative = 0.0
     cut_miss_count: Annotated[int, Field(ge=0, le=10)] = 0
+    wrench_noise: NonNegative = 0.0
+    wrench_noise_torque: NonNegative = 0.0
+    wrench_noise_start: NonNegative = 0.0
+    wrench_noise_duration: NonNegative = 0.0
+    wrench_noise_period: NonNegative = 0.0
+    wrench_nan_at: NonNegative | None = None
+    wrench_nan_ticks: Annotated[int, Field(ge=1, le=100_000)] = 1
+    wrench_bias: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    wrench_bias_torque: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    wrench_bias_at: NonNegative = 0.0
+    wrench_arms: Literal["both", "left", "right"] = "both"
+    frame_drop: tuple[Annotated[int, Field(ge=1)], ...] = ()
+    frame_drop_rate: Probability = 0.0
+    depth_invalid: tuple[Annotated[int, Field(ge=1)], ...] = ()
+    depth_invalid_rate: Probability = 0.0
+    operator_delay: NonNegative | None = None
+    operator_never: bool = False
+    operator_lets_go_after: Positive | None = None
 
 
 class HarvestConfig(_Section):

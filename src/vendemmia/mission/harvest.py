@@ -25,6 +25,7 @@ from vendemmia.control.output import ControlOutput, ControlStatus
 from vendemmia.control.wrench import WrenchBank, WrenchProcessor, tool_inertia_from_model
 from vendemmia.geometry import matrix_to_quat
 from vendemmia.mission.config import HarvestConfig
+from vendemmia.mission.faults import FaultInjector, world_config_with_faults
 from vendemmia.mission.machine import StateMachine
 from vendemmia.mission.motion_plan import ArmMotion
 from vendemmia.mission.plan import OBSERVATION_ARM, starts_for_ik, with_arm
@@ -87,12 +88,14 @@ class Harvest:
                  speaker: Speaker | None = None,
                  observers: Observers | None = None) -> None:
         self.config = config or HarvestConfig()
-        self.sim = VineyardSim(world_config, scenario, seed)
+        self.sim = VineyardSim(world_config_with_faults(world_config, self.config.faults),
+                               scenario, seed)
         self.sim.reset(scenario, seed, q0=observation_posture(self.sim.state().q))
         model = farming_robot_model()
         self.description = farming_robot_description()
         self.controller = SharedController(model, self.description, controller_config)
         self.arms = self.controller.arm_names
+        self.faults = FaultInjector(self.config.faults, seed, self.sim.dt, self.arms)
         self.bank = WrenchBank([
             WrenchProcessor(tool_inertia_from_model(model, arm.ft_site or ""), self.sim.dt)
             for arm in self.description.arms
@@ -151,8 +154,8 @@ class Harvest:
     def step(self) -> None:
         """One control tick (see the module docstring)."""
         state = self.state
-        self.bank.process_into(state.wrist.wrenches, state.wrist.poses, self.tcp_poses,
-                               self.wrenches)
+        self.bank.process_into(self.faults.wrenches(state.time, state.wrist.wrenches),
+                               state.wrist.poses, self.tcp_poses, self.wrenches)
         self.steps.run(state)
         arm = self.steps.arm
         wanted = {a: ArmMode.AUTONOMOUS for a in self.arms}

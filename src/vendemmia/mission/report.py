@@ -83,6 +83,7 @@ def summarize(harvest: Harvest, scenario: str, seed: int, wall_s: float,
         "operator_peak_force_N": round(float(operator.peak_force), 3),
         "joint_limit_violations": harvest.joint_limit_violations,
         "max_switch_jump_mps": float(harvest.max_switch_jump),
+        "faults": harvest.faults.report(harvest.machine.history),
         "transitions": [
             {"time": round(r.time, 3), "from": r.source, "to": r.target, "trigger": r.trigger,
              "reason": r.reason}

@@ -102,7 +102,7 @@ class Steps:
 
     def _look(self, camera: str) -> PerceptionResult:
         h = self.h
-        frame = h.sim.render(camera)
+        frame = h.faults.frame(h.sim.render(camera))
         result = h.perception.perceive(frame)
         shot = PerceptionShot(h.time, frame, result,
                               None if self.attempt is None else self.attempt.number)
