@@ -123,7 +123,7 @@ def _campaign(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     if args.workers < 1:
         raise InputError("workers", f"expected at least 1, got {args.workers}")
-    out = Path(args.out) if args.out else Path("campaigns") / spec.name
+    out = Path(args.out) if args.out else Path("runs") / "campaigns" / spec.name
     store = Path(args.store) if args.store else out / "campaign.sqlite"
     console = Console()
     where = f"Ray {args.ray}" if args.ray else f"{args.workers} local worker(s)"
@@ -185,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="the SQLite store (default: OUT/campaign.sqlite)")
     campaign.add_argument("--out", metavar="DIR",
                           help="campaign.json, campaign.png, the runs (default: "
-                               "campaigns/<name>)")
+                               "runs/campaigns/<name>)")
     campaign.add_argument("--retry-failed", action="store_true",
                           help="run again the runs stored as failed")
     campaign.set_defaults(handler=_campaign)
