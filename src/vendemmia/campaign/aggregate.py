@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from vendemmia.world.scenario import SCENARIO_NAMES
+
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 UNSAFE = ("dropped", "torn")
 
@@ -144,7 +146,9 @@ def aggregate(name: str, run_ids: Sequence[str], rows: Sequence[dict[str, Any]]
     for row in rows:
         groups[row["scenario"], row["variant"]].append(row)
     scenarios: dict[str, dict[str, Any]] = {}
-    for (scenario, variant), members in sorted(groups.items()):
+    order = {name: k for k, name in enumerate(SCENARIO_NAMES)}
+    for (scenario, variant), members in sorted(groups.items(),
+                                               key=lambda g: (order.get(g[0][0], 99), g[0])):
         scenarios.setdefault(scenario, {})[variant] = group_figures(members)
     failures = [{"run_id": r["run_id"], "scenario": r["scenario"], "seed": r["seed"],
                  "variant": r["variant"], "reason": r["reason"]}
