@@ -15,8 +15,9 @@ Definitions (over the completed runs of a group; failed runs are counted apart):
   found no bunch at all.
 - safe stops (other than at the time limit), runs that reached the time limit.
 - joint-limit violations (ticks, summed), the largest TCP velocity jump at a mode switch.
-- faults: for each kind, the runs it happened in and how often each outcome followed
-  (:mod:`vendemmia.mission.faults`).
+- faults: for each kind, the runs it happened in and how often each outcome followed,
+  read again from each run's transitions (:func:`vendemmia.mission.faults.outcome`, so
+  that stored runs are judged by the current rule).
 
 Wall-clock figures (which depend on the machine and its load) are kept apart, under
 ``timing``, so that the rest of the aggregate depends only on the runs.
@@ -31,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from vendemmia.mission.faults import outcome
 from vendemmia.world.scenario import SCENARIO_NAMES
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
@@ -133,7 +135,9 @@ def fault_outcomes(summaries: Iterable[dict[str, Any]]) -> dict[str, dict[str, A
         for fault in s.get("faults", []):
             entry = out.setdefault(fault["kind"], {"runs": 0, "outcomes": {}})
             entry["runs"] += 1
-            entry["outcomes"][fault["outcome"]] = entry["outcomes"].get(fault["outcome"], 0) + 1
+            result, _ = outcome(fault["kind"], fault["first_at"], fault["last_at"],
+                                s["transitions"])
+            entry["outcomes"][result] = entry["outcomes"].get(result, 0) + 1
     return {k: {"runs": v["runs"], "outcomes": dict(sorted(v["outcomes"].items()))}
             for k, v in sorted(out.items())}
 

@@ -20,16 +20,18 @@ cut looks again), ``help`` (the operator was asked), ``bunch_ended`` (the patien
 where the operator left the tool), or ``absorbed`` (no reaction within
 :data:`REACTION_WINDOW` of a sensor fault: the run went on as if nothing happened). A
 faulty camera frame's outcome is the decision taken on perception's next result
-(:data:`FRAME_DECISIONS`): ``absorbed`` (a cut point all the same), ``retry`` (look again
-with the wrist camera), ``help``, or ``nothing_seen`` (the head scan found no bunch, the
-harvest ends). Randomness (noise, per-frame rates) comes from the
-run's seed, so a run with faults is as reproducible as one without.
+(:data:`FRAME_DECISIONS`): ``absorbed`` (a cut point all the same, or a head scan that ends
+the harvest with bunches seen: its share was done), ``retry`` (look again with the wrist
+camera), ``help``, or ``nothing_seen`` (the head scan found no bunch, the harvest ends).
+:func:`outcome` reads it from a run's summary as well (the aggregate does). Randomness
+(noise, per-frame rates) comes from the run's seed, so a run with faults is as reproducible
+as one without.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -195,6 +197,8 @@ class FaultInjector:
         ``count`` (ticks, frames or requests), ``outcome`` and the ``reason`` of the
         transition it is read from (see the module docstring)."""
         self._operator_faults(history)
+        transitions = [{"time": round(r.time, 3), "trigger": r.trigger, "reason": r.reason}
+                       for r in history]
         cut = [r.time for r in history if r.target == "cut"]
         s = self.settings
         if s.cut_miss > 0 and s.cut_miss_count > 0 and cut and "cut_miss" not in self.seen:
@@ -205,31 +209,38 @@ class FaultInjector:
             seen = self.seen.get(kind)
             if seen is None:
                 continue
-            outcome, reason = _outcome(kind, seen, history)
-            out.append({"kind": kind, "first_at": round(seen.first, 3),
-                        "last_at": round(seen.last, 3), "count": seen.count,
-                        "outcome": outcome, "reason": reason})
+            first, last = round(seen.first, 3), round(seen.last, 3)
+            result, reason = outcome(kind, first, last, transitions)
+            out.append({"kind": kind, "first_at": first, "last_at": last,
+                        "count": seen.count, "outcome": result, "reason": reason})
         return out
 
 
-def _outcome(kind: str, seen: _Seen, history: Sequence[TransitionRecord]) -> tuple[str, str]:
-    """The first reaction of the machine to a fault (see the module docstring)."""
+def outcome(kind: str, first_at: float, last_at: float,
+            transitions: Sequence[Mapping[str, Any]]) -> tuple[str, str]:
+    """The outcome of a fault of ``kind`` that happened from ``first_at`` to ``last_at`` (s)
+    and the reason of the transition it is read from, given the run's ``transitions``
+    (mappings with ``time``, ``trigger``, ``reason``, as in the run's summary); see the
+    module docstring."""
     operator = kind in OPERATOR_FAULTS
-    until = float("inf") if operator else seen.last + REACTION_WINDOW
-    after = [r for r in history if seen.first <= r.time <= until]
-    if operator:  # the outcome: what became of the request the operator failed
+    until = float("inf") if operator or kind in FRAME_FAULTS else last_at + REACTION_WINDOW
+    after = [r for r in transitions if first_at <= r["time"] <= until]
+    if operator:  # what became of the request the operator failed
         for r in after:
-            if r.trigger == "released":
-                return "guided", r.reason
-            if r.trigger in ("patience_expired", "safe_stop"):
-                return REACTIONS[r.trigger], r.reason
+            if r["trigger"] == "released":
+                return "guided", r["reason"]
+            if r["trigger"] in ("patience_expired", "safe_stop"):
+                return REACTIONS[r["trigger"]], r["reason"]
         return "absorbed", "the run ended while the operator was awaited"
-    if kind in FRAME_FAULTS:  # the outcome: the decision perception's next result led to
-        after = [r for r in history if r.time >= seen.first]
+    if kind in FRAME_FAULTS:  # the decision taken on perception's next result
         for r in after:
-            if r.trigger in FRAME_DECISIONS:
-                return FRAME_DECISIONS[r.trigger], r.reason
+            decision = FRAME_DECISIONS.get(r["trigger"])
+            if decision == "nothing_seen" and not r["reason"].startswith("0 bunches seen"):
+                decision = "absorbed"  # bunches seen: the harvest had done its share
+            if decision is not None:
+                return decision, r["reason"]
+        return "absorbed", "no decision after it"
     for r in after:
-        if r.trigger in REACTIONS:
-            return REACTIONS[r.trigger], r.reason
+        if r["trigger"] in REACTIONS:
+            return REACTIONS[r["trigger"]], r["reason"]
     return "absorbed", f"no reaction within {REACTION_WINDOW:g} s"
