@@ -11,7 +11,7 @@ from vendemmia.camera import CameraIntrinsics, RgbdFrame
 from vendemmia.campaign.campaign import run_campaign
 from vendemmia.campaign.spec import spec_from_mapping
 from vendemmia.mission.config import FaultSettings
-from vendemmia.mission.faults import FaultInjector, world_config_with_faults
+from vendemmia.mission.faults import FaultInjector, outcome, world_config_with_faults
 
 OUTCOMES = {"safe_stop", "retry", "help", "bunch_ended", "bunch_lost", "guided", "absorbed",
             "nothing_seen"}
@@ -108,3 +108,23 @@ def test_operator_faults_configure_the_simulated_operator():
     assert world.operator.reaction_delay == 7.0 and world.operator.patience == 2.0
     never = world_config_with_faults(None, FaultSettings(operator_never=True))
     assert never.operator.reaction_delay >= 1e6
+
+
+def _t(time, trigger, reason=""):
+    return {"time": time, "trigger": trigger, "reason": reason}
+
+
+def test_outcomes_are_read_from_the_transitions_after_the_fault():
+    run = [_t(4.8, "cut_point"), _t(9.8, "closed"), _t(10.7, "cut_failed", "no new load"),
+           _t(18.5, "asked"), _t(23.5, "patience_expired", "did not come"),
+           _t(30.0, "nothing_left", "2 bunches seen, 0 already attempted"),
+           _t(31.0, "safe_stop", "time limit")]
+    assert outcome("wrench_noise", 5.0, 6.0, run)[0] == "retry"  # within 5 s of its end
+    assert outcome("wrench_noise", 1.0, 2.0, run)[0] == "absorbed"
+    assert outcome("cut_miss", 9.8, 9.8, run) == ("retry", "no new load")
+    assert outcome("operator_never", 18.5, 18.5, run) == ("bunch_ended", "did not come")
+    assert outcome("frame_lost", 2.0, 2.0, run)[0] == "absorbed"  # a cut point all the same
+    # A last head scan that saw bunches but had done its share is not the frame's doing.
+    assert outcome("depth_invalid", 29.0, 29.0, run)[0] == "absorbed"
+    blind = [_t(4.8, "nothing_left", "0 bunches seen, 0 already attempted")]
+    assert outcome("depth_invalid", 2.0, 4.0, blind)[0] == "nothing_seen"
