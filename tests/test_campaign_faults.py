@@ -57,11 +57,11 @@ def test_each_fault_ends_in_a_recorded_outcome(campaign, variant):
     assert group["runs"] == 1 and group["failed_runs"] == 0, campaign["failures"]
     assert group["joint_limit_violations"] == 0
     assert set(group["faults"]) == set(expected)
-    for kind, outcome in expected.items():
+    for kind, wanted in expected.items():
         outcomes = group["faults"][kind]["outcomes"]
         assert set(outcomes) <= OUTCOMES
-        if outcome is not None:
-            assert outcomes == {outcome: 1}
+        if wanted is not None:
+            assert outcomes == {wanted: 1}
 
 
 def test_the_campaign_counts_the_faults(campaign):
