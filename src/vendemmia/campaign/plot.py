@@ -19,25 +19,29 @@ def plot_campaign(report: dict[str, Any], rows: Sequence[dict[str, Any]],
     import matplotlib.pyplot as plt
 
     scenarios = list(report["scenarios"])
-    variants = sorted({v for g in report["scenarios"].values() for v in g})
+    variants = sorted({v for g in report["scenarios"].values() for v in g},
+                      key=lambda v: (v != "nominal", v))
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
     _success(axes[0], report, scenarios, variants)
-    labels, cycles, efforts = [], [], []
+    cycles: list[tuple[str, list[float]]] = []
+    efforts: list[tuple[str, list[float]]] = []
     for scenario in scenarios:
         for variant in variants:
             group = [r["summary"] for r in rows if r["scenario"] == scenario
                      and r["variant"] == variant and r["status"] == "completed"]
-            if not group:
-                continue
-            labels.append(f"{scenario}\n{variant}")
-            cycles.append([c for s in group for c in s["cycle_times_s"]] or [np.nan])
-            efforts.append([s["operator_effort_Ns"] for s in group
-                            if s["help_requests"] > 0] or [np.nan])
+            label = f"{scenario}\n{variant}"
+            cycle = [c for s in group for c in s["cycle_times_s"]]
+            effort = [s["operator_effort_Ns"] for s in group if s["help_requests"] > 0]
+            if cycle:
+                cycles.append((label, cycle))
+            if effort:
+                efforts.append((label, effort))
     for ax, data, title, unit in ((axes[1], cycles, "cycle time per harvested bunch", "s"),
                                   (axes[2], efforts, "operator effort per run with help",
                                    "N·s")):
         if data:
-            ax.boxplot(data, tick_labels=labels, showfliers=True)
+            ax.boxplot([d for _, d in data], tick_labels=[n for n, _ in data],
+                       showfliers=True)
         ax.set_title(title)
         ax.set_ylabel(unit)
         ax.tick_params(axis="x", labelrotation=90, labelsize=7)
