@@ -169,6 +169,8 @@ def aggregate(name: str, run_ids: Sequence[str], rows: Sequence[dict[str, Any]]
         "scenarios": scenarios,
         "failures": sorted(failures, key=lambda f: f["run_id"]),
         "timing": {"run_wall_s": _stats(walls, 2),
+                   "run_cpu_s": _stats([r["summary"]["worker_cpu_s"] for r in rows
+                                        if r["summary"] and "worker_cpu_s" in r["summary"]], 2),
                    "sim_s_total": round(sum(r["summary"]["sim_s"] for r in rows
                                             if r["summary"] is not None), 1)},
     }

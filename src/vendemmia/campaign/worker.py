@@ -40,6 +40,7 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     :class:`~vendemmia.campaign.store.RunStore`)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     started = time.time()
+    cpu = time.process_time()
     result: dict[str, Any] = {"run_id": run.run_id, "run": run.as_dict(), "summary": None,
                               "status": FAILED, "reason": "", "traceback": "",
                               "started_at": started, "worker": worker_name()}
@@ -58,7 +59,8 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
         summary = run_harvest(run.scenario, run.seed, HarvestConfig.from_mapping(run.config),
                               folder, options=RunOptions(record=run.record, echo=False),
                               progress=check)
-        result["summary"] = summary
+        summary["worker_cpu_s"] = round(time.process_time() - cpu, 3)  # this process's
+        result["summary"] = summary  # CPU time for the run: the work, whatever the load
         if summary["status"] in (COMPLETED, INTERRUPTED):
             result["status"] = summary["status"]
         else:
