@@ -20,13 +20,16 @@ VARIANTS = {
     "noise": ("visible", {"max_sim_time": 8.0},
               {"wrench_noise": 6.0, "wrench_noise_torque": 0.6, "wrench_noise_start": 5.0,
                "wrench_noise_duration": 1.0}, {"wrench_noise": None}),
+    # a few NaN readings are dropped; 50 ms of them stop the robot
     "nan": ("visible", {"max_sim_time": 9.0}, {"wrench_nan_at": 6.0, "wrench_nan_ticks": 3},
-            {"wrench_nan": "safe_stop"}),
+            {"wrench_nan": None}),
+    "nan_long": ("visible", {"max_sim_time": 9.0},
+                 {"wrench_nan_at": 6.0, "wrench_nan_ticks": 100}, {"wrench_nan": "safe_stop"}),
     "bias": ("visible", {"max_sim_time": 12.0},
              {"wrench_bias": [0.0, 0.0, 4.0], "wrench_bias_at": 5.0}, {"wrench_bias": None}),
     "frames": ("visible", {"max_sim_time": 6.0}, {"frame_drop": [1], "depth_invalid": [2]},
                {"frame_lost": None, "depth_invalid": None}),
-    "cut": ("visible", {"max_sim_time": 12.0}, {"cut_miss": 0.03, "cut_miss_count": 1},
+    "cut": ("visible", {"max_sim_time": 16.0}, {"cut_miss": 0.03, "cut_miss_count": 1},
             {"cut_miss": "retry"}),
     "never": ("occluded", {"max_sim_time": 12.0, "patience": 3.0}, {"operator_never": True},
               {"operator_never": "bunch_ended"}),
@@ -68,8 +71,8 @@ def test_the_campaign_counts_the_faults(campaign):
     assert campaign["failed_runs"] == 0 and campaign["joint_limit_violations"] == 0
     kinds = {k for v in campaign["scenarios"].values() for g in v.values() for k in g["faults"]}
     assert kinds == {k for *_, e in VARIANTS.values() for k in e}
-    nan = campaign["scenarios"]["visible"]["nan"]
-    assert nan["safe_stops"] == 1
+    assert campaign["scenarios"]["visible"]["nan"]["safe_stops"] == 0
+    assert campaign["scenarios"]["visible"]["nan_long"]["safe_stops"] == 1
 
 
 def _frame(k: float) -> RgbdFrame:

@@ -60,6 +60,15 @@ def test_no_release_before_the_operator_has_held_the_tool():
     assert not d.armed
 
 
+def test_a_burst_shorter_than_a_grab_does_not_arm_it():
+    d = ReleaseDetector()
+    assert _feed(d, 0.0, 0.15, [9.0, 0, 0, 0, 0, 0]) is None  # 0.15 s of noise above 5 N
+    assert not d.armed
+    assert _feed(d, 0.15, 10.0, np.zeros(6)) is None  # so the quiet after it is no release
+    assert _feed(d, 10.15, 1.0, [12.0, 0, 0, 0, 0.5, 0]) is None  # a real grab arms it
+    assert d.armed and _feed(d, 11.15, 5.0, np.zeros(6)) is not None
+
+
 def test_nan_reading_is_never_quiet():
     d = ReleaseDetector()
     _held(d)

@@ -42,12 +42,14 @@ class _Section(BaseModel):
 class ReleaseSettings(_Section):
     """When the operator has let go (Section IV): ‖f‖ ≤ ``force_threshold`` (N) and ‖τ‖ ≤
     ``torque_threshold`` (N·m) on the processed wrench for more than ``hold_time`` (s),
-    once the operator has held the tool (a force above ``grab_force``, N)."""
+    once the operator has held the tool (a force above ``grab_force``, N, for ``grab_time``,
+    s)."""
 
     force_threshold: Positive = 3.0
     torque_threshold: Positive = 1.0
     hold_time: Positive = 3.0
     grab_force: Positive = 5.0
+    grab_time: Positive = 0.2
 
 
 class MotionSettings(_Section):
@@ -86,6 +88,7 @@ class HarvestSettings(_Section):
         min_score: perception's confidence threshold (paper: 0.9).
         wrist_view_distance: m from the predicted peduncle to the wrist camera.
         max_bunches: stop after this many bunches attempted.
+        max_help_requests: requests for help with one bunch before giving it up.
         max_sim_time: s of simulated time after which the run stops.
     """
 
@@ -106,6 +109,7 @@ class HarvestSettings(_Section):
     min_score: Annotated[float, Field(ge=0.0, le=1.0)] = 0.9
     wrist_view_distance: Positive = 0.3
     max_bunches: Annotated[int, Field(ge=1, le=100)] = 10
+    max_help_requests: Annotated[int, Field(ge=1, le=20)] = 3
     max_sim_time: Positive = 240.0
 
 

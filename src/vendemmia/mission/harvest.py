@@ -65,6 +65,10 @@ GAZE_TIME_CONSTANT = 0.25  # s, of the filter on the gaze point
 SETTLE_TICKS = 50  # ticks at rest at the start, before the wrist sensors' bias is tared
 # The controller rejects a malformed reading with q̇ = 0; this many in a row is a safe stop.
 MAX_REJECTED_TICKS = 50
+# A non-finite wrist reading is dropped (the arm's last good one stands in, as a sensor
+# driver holds its last sample): one would otherwise stay in the wrench filter for good.
+# This many in a row (50 ms) is a safe stop.
+MAX_BAD_READINGS = 25
 
 
 class Harvest:
@@ -130,6 +134,8 @@ class Harvest:
         self._gaze_command: FloatArray | None = None
         self.stop_reason = ""
         self.rejected_ticks = 0
+        self._bad_readings = 0
+        self._good_readings = np.array(self.state.wrist.wrenches, dtype=float)  # at rest
         self.joint_limit_violations = 0
         self.max_switch_jump = 0.0
         self.last_twists = np.zeros((len(self.arms), 6))
@@ -154,8 +160,8 @@ class Harvest:
     def step(self) -> None:
         """One control tick (see the module docstring)."""
         state = self.state
-        self.bank.process_into(self.faults.wrenches(state.time, state.wrist.wrenches),
-                               state.wrist.poses, self.tcp_poses, self.wrenches)
+        readings = self._finite(self.faults.wrenches(state.time, state.wrist.wrenches))
+        self.bank.process_into(readings, state.wrist.poses, self.tcp_poses, self.wrenches)
         self.steps.run(state)
         arm = self.steps.arm
         wanted = {a: ArmMode.AUTONOMOUS for a in self.arms}
@@ -177,6 +183,23 @@ class Harvest:
         command = RobotCommand(out.qdot, _flags(self.grippers), _flags(self.scissors))
         self.state = self.sim.step(command)
         self.ticks += 1
+
+    def _finite(self, readings: FloatArray) -> FloatArray:
+        """The wrist readings (arms × 6) with a non-finite one replaced by that arm's last
+        good reading; MAX_BAD_READINGS ticks in a row with one is a safe stop."""
+        if np.isfinite(readings).all():
+            self._bad_readings = 0
+            self._good_readings = readings
+            return readings
+        bad = ~np.isfinite(readings).all(axis=1)
+        fixed = np.where(bad[:, None], self._good_readings, readings)
+        self._good_readings = fixed
+        self._bad_readings += 1
+        if self._bad_readings >= MAX_BAD_READINGS and not self.machine.finished:
+            arms = ", ".join(a for a, b in zip(self.arms, bad, strict=True) if b)
+            self.steps.safe_stop(f"{self._bad_readings} non-finite readings in a row from the "
+                                 f"{arms} wrist sensor")
+        return fixed
 
     def _smooth_gaze(self) -> FloatArray | None:
         """The gaze point sent to the controller: :attr:`gaze` through a first-order filter

@@ -92,6 +92,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition("wrist_scan", "cut_point", "pre_grasp"),
     Transition("wrist_scan", "no_cut_point", "ask_help"),
     Transition("ask_help", "asked", "hand_guiding"),
+    Transition("ask_help", "gave_up", "retreat"),
     Transition("hand_guiding", "released", "grasp"),
     Transition("hand_guiding", "patience_expired", "retreat"),
     Transition("pre_grasp", "arrived", "grasp"),

@@ -7,8 +7,9 @@ more than 3 s the robot switches back to autonomous mode."
 
 The detector reads the processed wrench h (gripper weight removed, low-pass filtered: the
 controller's :class:`~vendemmia.control.wrench.WrenchProcessor`) once per tick. It arms when
-the operator has taken hold of the tool (‖f‖ above ``grab_force``): without that, a quiet
-sensor before the operator arrives would read as a release. Once armed, it fires when both
+the operator has taken hold of the tool (‖f‖ above ``grab_force`` for ``grab_time``: a hand
+leads for longer than a burst of sensor noise lasts): without that, a quiet sensor before
+the operator arrives would read as a release. Once armed, it fires when both
 norms have stayed at or below their thresholds for more than ``hold_time`` seconds of
 simulated time; any tick above either threshold (a spike) restarts the count.
 """
@@ -34,6 +35,7 @@ class ReleaseDetector:
     def reset(self) -> None:
         """Forget everything: not armed, no quiet time."""
         self.armed = False
+        self.grabbed_since: float | None = None
         self.quiet_since: float | None = None
         self.fired_at: float | None = None
 
@@ -54,7 +56,11 @@ class ReleaseDetector:
         if not (math.isfinite(force) and math.isfinite(torque)):
             self.quiet_since = None
             return False
-        if force > s.grab_force:
+        if force <= s.grab_force:
+            self.grabbed_since = None
+        elif self.grabbed_since is None:
+            self.grabbed_since = time
+        if self.grabbed_since is not None and time - self.grabbed_since >= s.grab_time:
             self.armed = True
         quiet = force <= s.force_threshold and torque <= s.torque_threshold
         if not (self.armed and quiet):

@@ -254,6 +254,11 @@ class Steps:
         h = self.h
         h.motion.clear()
         self.grippers_open()
+        limit = h.config.harvest.max_help_requests
+        if self.attempt.help_requests >= limit:
+            self._end_attempt("failed", f"still not harvested after {limit} requests for help")
+            self.fire("gave_up", self.attempt.reason)
+            return
         text = (f"I cannot find where to cut this bunch. Please take my {self.arm} hand "
                 "and guide it to the stem.")
         h.speaker.say(text, h.time)
