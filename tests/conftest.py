@@ -21,3 +21,9 @@ def farming_description():
     from vendemmia.robot import farming_robot_description
 
     return farming_robot_description()
+
+
+@pytest.fixture(params=["compiled", "reference"])
+def engine(request) -> str:
+    """The tick engine a behaviour test runs on: each such test runs on both."""
+    return request.param

@@ -18,6 +18,7 @@ REQUIRED = {
     "max_level_disagreement",
     "n_dof",
     "ticks",
+    "reference_tick_median_us",
 }
 
 
@@ -31,6 +32,8 @@ def test_short_run_respects_limits_and_matches_the_exact_baseline():
     assert figures["max_level_disagreement"] < 1e-6  # against quadprog, an exact solver
     # Most ticks are settled by the exact active-set check, and those were compared too.
     assert figures["ticks_settled_by_active_set_check"] >= 0.9 * figures["ticks"]
+    assert figures["engine"] == "compiled"
+    assert figures["reference_tick_median_us"] > 0.0
 
 
 def test_cli_writes_the_json(tmp_path, capsys):

@@ -19,8 +19,8 @@ K_P_ANG, K_D_ANG = 60.0, 27.0
 
 
 @pytest.fixture()
-def controller(farming_model, farming_description):
-    ctrl = SharedController(farming_model, farming_description)
+def controller(farming_model, farming_description, engine):
+    ctrl = SharedController(farming_model, farming_description, engine=engine)
     ctrl.reset(ctrl.kinematics.nominal_posture)
     return ctrl
 

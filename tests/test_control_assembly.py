@@ -45,7 +45,7 @@ def test_rows_are_the_tasks_rows_on_the_reduced_variable(farming_model, farming_
     site = kin.head_camera_site_id
     gaze_rows = ctrl.gaze.rows(kin.site_jacobian(site), kin.site_pose(site), gaze)
     posture = ctrl.posture.rows(q)
-    keep = ctrl._posture_rows_with_gaze
+    keep = ctrl.tasks.posture_rows_with_gaze
     weight = ctrl.config.gaze_weight
     redundancy = np.vstack([weight * gaze_rows.matrix, posture.matrix[keep]])
     np.testing.assert_allclose(levels[1].eq_matrix, base.reduce_matrix(redundancy, yaw),

@@ -12,8 +12,8 @@ from vendemmia.types import ArmMode, EndEffectorTarget
 
 
 @pytest.fixture()
-def controller(farming_model, farming_description):
-    ctrl = SharedController(farming_model, farming_description)
+def controller(farming_model, farming_description, engine):
+    ctrl = SharedController(farming_model, farming_description, engine=engine)
     ctrl.reset(ctrl.kinematics.nominal_posture)
     return ctrl
 
@@ -34,6 +34,7 @@ def controller(farming_model, farming_description):
     ],
 )
 def test_bad_reading_gives_zero_velocity_and_a_reason(controller, field, kwargs):
+    kwargs = dict(kwargs)  # (the parameters are shared by both engines' runs)
     q = kwargs.pop("q", controller.kinematics.nominal_posture)
     out = controller.tick(q, **kwargs)
     assert out.status is ControlStatus.INPUT_REJECTED

@@ -79,9 +79,10 @@ def model():
     return mujoco.MjModel.from_xml_string(ROBOT_XML)
 
 
-@pytest.fixture(scope="module")
-def holonomic(model):
-    return SharedController(model, _description("holonomic"), velocity_limits=LIMITS)
+@pytest.fixture()
+def holonomic(model, engine):
+    return SharedController(model, _description("holonomic"), velocity_limits=LIMITS,
+                            engine=engine)
 
 
 def test_position_actuators_need_named_velocity_limits(model):
@@ -114,7 +115,8 @@ def test_admittance_settles_at_f_over_kp_within_the_limits(holonomic):
 
 
 def test_the_holonomic_base_moves_sideways_and_the_tracked_one_does_not(model, holonomic):
-    tracked = SharedController(model, _description("tracked"), velocity_limits=LIMITS)
+    tracked = SharedController(model, _description("tracked"), velocity_limits=LIMITS,
+                               engine=holonomic.engine_name)
     h = np.array([[0.0, -20.0, 0.0, 0.0, 0.0, 0.0]])  # f_ext = +20 N along y, sideways
     lateral = {}
     for name, ctrl in (("holonomic", holonomic), ("tracked", tracked)):

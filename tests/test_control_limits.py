@@ -12,8 +12,8 @@ from vendemmia.types import ArmMode, EndEffectorTarget
 TOL = 1e-9
 
 
-def test_limits_hold_for_10000_aggressive_ticks(farming_model, farming_description):
-    ctrl = SharedController(farming_model, farming_description)
+def test_limits_hold_for_10000_aggressive_ticks(farming_model, farming_description, engine):
+    ctrl = SharedController(farming_model, farming_description, engine=engine)
     kin = ctrl.kinematics
     q0 = kin.nominal_posture.copy()
     ctrl.reset(q0)
@@ -70,9 +70,9 @@ def test_limits_hold_for_10000_aggressive_ticks(farming_model, farming_descripti
 
 
 def test_joint_started_outside_its_range_comes_back_within_velocity_limit(
-    farming_model, farming_description
+    farming_model, farming_description, engine
 ):
-    ctrl = SharedController(farming_model, farming_description)
+    ctrl = SharedController(farming_model, farming_description, engine=engine)
     kin = ctrl.kinematics
     lim = kin.limits
     q0 = kin.nominal_posture.copy()

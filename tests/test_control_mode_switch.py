@@ -10,9 +10,9 @@ from vendemmia.types import ArmMode
 
 
 def test_switch_back_to_autonomous_after_guiding_10cm_has_no_spike(
-    farming_model, farming_description
+    farming_model, farming_description, engine
 ):
-    ctrl = SharedController(farming_model, farming_description)
+    ctrl = SharedController(farming_model, farming_description, engine=engine)
     q0 = ctrl.kinematics.nominal_posture.copy()
     ctrl.reset(q0)
     dt = ctrl.config.dt

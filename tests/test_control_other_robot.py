@@ -60,9 +60,10 @@ def arm():
     return model, description
 
 
-def test_push_and_limits_on_a_single_arm(arm):
+def test_push_and_limits_on_a_single_arm(arm, engine):
     model, description = arm
-    ctrl = SharedController(model, description, velocity_limits=np.full(7, 2.0))
+    ctrl = SharedController(model, description, velocity_limits=np.full(7, 2.0),
+                            engine=engine)
     q0 = ctrl.kinematics.nominal_posture.copy()
     ctrl.reset(q0)
     h = np.array([[0.0, 0.0, -10.0, 0.0, 0.0, 0.0]])  # f_ext = +10 N along z
@@ -77,9 +78,10 @@ def test_push_and_limits_on_a_single_arm(arm):
     assert (np.abs(commands) <= 2.0 + 1e-9).all()
 
 
-def test_hand_guiding_on_a_single_arm(arm):
+def test_hand_guiding_on_a_single_arm(arm, engine):
     model, description = arm
-    ctrl = SharedController(model, description, velocity_limits=np.full(7, 2.0))
+    ctrl = SharedController(model, description, velocity_limits=np.full(7, 2.0),
+                            engine=engine)
     q0 = ctrl.kinematics.nominal_posture.copy()
     ctrl.reset(q0)
     h = np.array([[0.0, -10.0, 0.0, 0.0, 0.0, 0.0]])  # f_ext = +10 N along y

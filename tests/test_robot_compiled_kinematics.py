@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
+from vendemmia.errors import ConfigurationError
 from vendemmia.robot import Kinematics
-from vendemmia.robot.compiled_kinematics import forward_into
+from vendemmia.robot.compiled_kinematics import forward_into, library_path
 
 
 def test_compiled_forward_matches_the_python_bindings(farming_model, farming_description):
@@ -33,3 +35,14 @@ def test_compiled_forward_matches_the_python_bindings(farming_model, farming_des
             np.testing.assert_array_equal(compiled.jacobians[6 * k + 3 : 6 * k + 6], jacr)
     # The head camera's Jacobian follows the TCPs'.
     assert compiled.jacobian_sites[-1] == compiled.head_camera_site_id
+
+
+def test_the_library_is_found_on_linux_and_macos_and_its_absence_named(tmp_path):
+    (tmp_path / f"libmujoco.{mujoco.__version__}.dylib").touch()
+    (tmp_path / "libmujoco.so.9.9.9").touch()
+    assert library_path(str(tmp_path), "darwin").endswith(f".{mujoco.__version__}.dylib")
+    assert library_path(str(tmp_path), "linux").endswith("libmujoco.so.9.9.9")
+    with pytest.raises(ConfigurationError, match="no C library"):
+        library_path(str(tmp_path), "win32")
+    with pytest.raises(ConfigurationError, match="unknown platform"):
+        library_path(str(tmp_path), "plan9")

@@ -3,7 +3,8 @@
 A realistic closed loop on a perfect kinematic plant (q ← q + Ts q̇): both arms track moving
 targets under admittance, the right arm is pushed now and then (and hand-guided for a while),
 the head follows a point, and the targets periodically drive joints against their limits.
-Every tick is timed whole (kinematics + task assembly + HQP). The hierarchies of the same
+Every tick is timed whole (kinematics + task assembly + HQP), on the compiled engine, then
+the same loop on the reference engine (the cost of readability). The hierarchies of the same
 ticks are then solved again by a straightforward cascade through qpsolvers with OSQP and
 with quadprog, timed the same way, and their per-level optima compared with this solver's.
 
@@ -93,18 +94,58 @@ def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
     q = controller.kinematics.nominal_posture.copy()
     controller.reset(q)
     inputs = _scenario_inputs(controller, ticks, seed)
+    loop = _closed_loop(controller, inputs, replay_every=max(1, ticks // REPLAY_TICKS))
+    tick_times, settled_by_check = loop["tick_times"], loop["settled_by_check"]
+    problems = loop["problems"]
+    figures: dict[str, Any] = {
+        "n_dof": controller.n,
+        "ticks": ticks,
+        "engine": controller.engine_name,
+        "levels": len(problems[0][0]) if problems else 0,
+        "tick_median_us": float(np.median(tick_times) * 1e6),
+        "tick_p99_us": float(np.percentile(tick_times, 99) * 1e6),
+        "hqp_median_us": float(np.median(loop["solve_times"]) * 1e6),
+        "ticks_settled_by_active_set_check": int(settled_by_check.sum()),
+        "tick_median_us_active_set_check": _median_us(tick_times[settled_by_check]),
+        "tick_median_us_daqp": _median_us(tick_times[~settled_by_check]),
+        "ticks_near_a_limit": loop["near_limit_ticks"],
+        "degraded_ticks": loop["degraded"],
+        "max_position_limit_violation": max(loop["worst_position"], 0.0),
+        "max_velocity_limit_violation": max(loop["worst_velocity"], 0.0),
+        "replayed_ticks": len(problems),
+    }
+    # The same closed loop on the reference engine: what readability costs.
+    reference = SharedController(model, description, ControllerConfig(), engine="reference")
+    reference.reset(q)
+    reference_times = _closed_loop(reference, inputs, replay_every=0)["tick_times"]
+    figures["reference_tick_median_us"] = float(np.median(reference_times) * 1e6)
+    figures["reference_tick_p99_us"] = float(np.percentile(reference_times, 99) * 1e6)
+    figures.update(_replay_against_qpsolvers(controller, problems))
+    if figures.get("osqp_cascade_median_us"):
+        figures["speedup_vs_osqp"] = figures["osqp_cascade_median_us"] / figures["tick_median_us"]
+    if figures.get("quadprog_cascade_median_us"):
+        figures["speedup_vs_quadprog"] = (
+            figures["quadprog_cascade_median_us"] / figures["tick_median_us"]
+        )
+    return figures
+
+
+def _closed_loop(controller: SharedController, inputs: list[dict[str, Any]],
+                 replay_every: int) -> dict[str, Any]:
+    """Run ``controller`` in the closed loop on ``inputs`` (one entry per tick), timing each
+    tick; keep every ``replay_every``-th hierarchy (none for 0) for the replay."""
+    ticks = len(inputs)
+    q = controller.kinematics.nominal_posture.copy()
     dt = controller.config.dt
     lim = controller.kinematics.limits
-
+    bounded = np.isfinite(lim.position_lower)
+    span = (lim.position_upper - lim.position_lower)[bounded]
     tick_times = np.empty(ticks)
     solve_times = np.empty(ticks)
     settled_by_check = np.zeros(ticks, dtype=bool)
     problems: list[tuple[tuple[Level, ...], VelocityBox, np.ndarray]] = []
-    replay_every = max(1, ticks // REPLAY_TICKS)
-    near_limit_ticks = 0
-    degraded = 0
-    worst_position = 0.0
-    worst_velocity = 0.0
+    near_limit_ticks = degraded = 0
+    worst_position = worst_velocity = 0.0
     for k in range(ticks):
         start = time.perf_counter()
         out = controller.tick(q, **inputs[k])
@@ -114,43 +155,20 @@ def run_control_benchmark(ticks: int = 5000, seed: int = 0) -> dict[str, Any]:
         # A tick the active-set check settled ran no QP: no level reports DAQP iterations.
         settled_by_check[k] = all(r.iterations == 0 for r in out.hqp.levels)
         degraded += not out.ok
-        if k % replay_every == 0 and controller.last_problem is not None:
+        if replay_every and k % replay_every == 0 and controller.last_problem is not None:
             levels, box = controller.last_problem
             problems.append((levels, box, out.hqp.x.copy()))
         q = q + dt * out.qdot
-        bounded = np.isfinite(lim.position_lower)
         margin = np.minimum(q - lim.position_lower, lim.position_upper - q)[bounded]
-        span = (lim.position_upper - lim.position_lower)[bounded]
         near_limit_ticks += bool((margin < 0.02 * span).any())
         worst_position = max(worst_position, float(-margin.min()))
         worst_velocity = max(
             worst_velocity, float((np.abs(out.qdot) - lim.velocity_upper).max())
         )
-
-    figures: dict[str, Any] = {
-        "n_dof": controller.n,
-        "ticks": ticks,
-        "levels": len(problems[0][0]) if problems else 0,
-        "tick_median_us": float(np.median(tick_times) * 1e6),
-        "tick_p99_us": float(np.percentile(tick_times, 99) * 1e6),
-        "hqp_median_us": float(np.median(solve_times) * 1e6),
-        "ticks_settled_by_active_set_check": int(settled_by_check.sum()),
-        "tick_median_us_active_set_check": _median_us(tick_times[settled_by_check]),
-        "tick_median_us_daqp": _median_us(tick_times[~settled_by_check]),
-        "ticks_near_a_limit": near_limit_ticks,
-        "degraded_ticks": degraded,
-        "max_position_limit_violation": max(worst_position, 0.0),
-        "max_velocity_limit_violation": max(worst_velocity, 0.0),
-        "replayed_ticks": len(problems),
-    }
-    figures.update(_replay_against_qpsolvers(controller, problems))
-    if figures.get("osqp_cascade_median_us"):
-        figures["speedup_vs_osqp"] = figures["osqp_cascade_median_us"] / figures["tick_median_us"]
-    if figures.get("quadprog_cascade_median_us"):
-        figures["speedup_vs_quadprog"] = (
-            figures["quadprog_cascade_median_us"] / figures["tick_median_us"]
-        )
-    return figures
+    return {"tick_times": tick_times, "solve_times": solve_times,
+            "settled_by_check": settled_by_check, "problems": problems,
+            "near_limit_ticks": near_limit_ticks, "degraded": degraded,
+            "worst_position": worst_position, "worst_velocity": worst_velocity}
 
 
 def _replay_against_qpsolvers(
@@ -208,6 +226,11 @@ def format_control_benchmark(figures: dict[str, Any]) -> str:
         f"p99 {figures['tick_p99_us']:.1f} us",
         f"  of which the compiled call (assembly, kinematics, active-set check): median "
         f"{figures['hqp_median_us']:.1f} us",
+        f"  the same loop on the reference engine (NumPy, task by task): median "
+        f"{figures['reference_tick_median_us']:.1f} us, p99 "
+        f"{figures['reference_tick_p99_us']:.1f} us "
+        f"({figures['reference_tick_median_us'] / figures['tick_median_us']:.1f}x the "
+        f"{figures['engine']} tick)",
         f"  ticks settled by the active-set check: "
         f"{figures['ticks_settled_by_active_set_check']} (tick median "
         f"{_format_us(figures['tick_median_us_active_set_check'])}); by the DAQP cascade: "

@@ -120,8 +120,16 @@ class HqpResult:
     @property
     def ok(self) -> bool:
         """True when no level's QP failed (relaxed levels are a normal outcome)."""
+        return not self.failed_levels
+
+    @property
+    def failed_levels(self) -> tuple[str, ...]:
+        """The names of the levels reported ``SOLVER_FAILED`` (none when every level was
+        solved exactly: the reports are then not made to find out)."""
+        if self._levels is None:
+            return ()
         failed = LevelStatus.SOLVER_FAILED
-        return all(report.status is not failed for report in self.levels)
+        return tuple(report.name for report in self._levels if report.status is failed)
 
     def report(self, name: str) -> LevelReport:
         """Return the report of the level called ``name`` (the first one, if repeated)."""

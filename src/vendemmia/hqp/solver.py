@@ -285,11 +285,13 @@ class HierarchicalSolver:
         self._stacked_rows = np.empty((rows, self.n))
         self._stacked_targets = np.empty(rows)
 
-    def reset(self) -> None:
+    def reset(self, free_guess_levels: int = 0) -> None:
         """Drop every DAQP workspace and the remembered active sets: the next solve starts
-        from scratch (no warm start)."""
+        from scratch (no warm start). With ``free_guess_levels`` = h > 0, the next solve of
+        an all-equality hierarchy of h levels first checks the guess that no variable sits
+        on a bound (exact when it holds; the DAQP cascade otherwise)."""
         self._workspaces.clear()
-        self._guess = np.zeros((0, self.n), dtype=np.int8)
+        self._guess = np.zeros((free_guess_levels, self.n), dtype=np.int8)
 
     def solve(self, levels: Sequence[Level], lower: ArrayLike, upper: ArrayLike) -> HqpResult:
         """Solve the hierarchy ``levels`` (highest priority first) under ``lower ≤ x ≤ upper``.
@@ -714,6 +716,11 @@ class HierarchicalSolver:
         self._check = CheckBuffers(self._bl[:n], self._bu[:n], self._guess, self._x_levels,
                                    self._norms2)
         return self._check
+
+    def has_guess(self, h: int) -> bool:
+        """Whether the solver holds active sets of a hierarchy of ``h`` levels from an
+        earlier solve (else :meth:`solve` goes straight to the DAQP cascade)."""
+        return self._guess.shape[0] == h
 
     def certified_result(self, names: Sequence[str], solve_time_s: float) -> HqpResult:
         """The result of a hierarchy the active-set check settled (in :meth:`check_buffers`),

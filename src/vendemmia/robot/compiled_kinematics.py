@@ -6,12 +6,17 @@ same three functions of MuJoCo's C library as external functions that Numba call
 so that a compiled kernel can run the kinematics itself. It is the same computation as
 :class:`vendemmia.robot.Kinematics` on the same ``MjModel``/``MjData`` (addressed by the
 bindings' ``_address``), and that class stays the way to use it from Python.
+
+Importing this module loads the library (:func:`library_path`: Linux and macOS wheels, and
+Windows'); where it is not found the import raises :class:`~vendemmia.ConfigurationError`
+and the controller runs its reference engine instead.
 """
 
 from __future__ import annotations
 
 import glob
 import os
+import sys
 
 import llvmlite.binding as llvm
 import mujoco
@@ -21,22 +26,37 @@ import numpy as np
 from vendemmia.errors import ConfigurationError
 from vendemmia.validation import FloatArray
 
-__all__ = ["forward_into"]
+__all__ = ["forward_into", "library_path"]
 
 
-def _library_path() -> str:
-    folder = os.path.dirname(mujoco.__file__)
-    found = sorted(glob.glob(os.path.join(folder, f"libmujoco.so.{mujoco.__version__}")))
-    found += sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))
-    if not found:  # pragma: no cover - the wheel ships it
-        raise ConfigurationError(f"mujoco: no libmujoco.so next to {mujoco.__file__}")
-    return found[0]
+#: MuJoCo's C library as the Python wheels ship it, per platform (the versioned name first).
+_LIBRARY_PATTERNS = {
+    "linux": ("libmujoco.so.{version}", "libmujoco.so*"),
+    "darwin": ("libmujoco.{version}.dylib", "libmujoco*.dylib"),
+    "win32": ("mujoco.dll",),
+}
+
+
+def library_path(folder: str | None = None, platform: str = sys.platform) -> str:
+    """MuJoCo's C library next to the ``mujoco`` package (or in ``folder``).
+
+    Raises:
+        ConfigurationError: none found (another platform, or a build without it).
+    """
+    folder = folder if folder is not None else os.path.dirname(mujoco.__file__)
+    patterns = _LIBRARY_PATTERNS.get(platform, ())
+    for pattern in patterns:
+        found = sorted(glob.glob(os.path.join(folder, pattern.format(version=mujoco.__version__))))
+        if found:
+            return found[0]
+    raise ConfigurationError(f"mujoco: no C library ({', '.join(patterns) or 'unknown platform'})"
+                             f" in {folder}")
 
 
 # Resolved by symbol name when the compiled code is linked, so that it can be cached on
 # disk (a ctypes function pointer would be baked in as an address). Pointers travel as
 # integers: an MjModel*/MjData* is the bindings' ``_address``, an array's its data pointer.
-llvm.load_library_permanently(_library_path())
+llvm.load_library_permanently(library_path())
 _mj_kinematics = nb.types.ExternalFunction(
     "mj_kinematics", nb.types.void(nb.types.intp, nb.types.intp)
 )

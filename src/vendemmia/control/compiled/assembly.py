@@ -1,8 +1,8 @@
 """The compiled part of the control tick: the hierarchy's rows from the robot's kinematics.
 
-:func:`assemble_hierarchy` builds, for one tick, what :class:`~vendemmia.control.SharedController`
-hands the solver: the velocity box and two levels of equality rows, in the solver's variable
-u (q̇ itself, or q̇ with the tracked base's (ẋ, ẏ) folded into one forward speed):
+:func:`assemble_hierarchy` builds, for one tick, what the compiled engine hands the solver:
+the velocity box and two levels of equality rows, in the solver's variable u (q̇ itself, or
+q̇ with the tracked base's (ẋ, ẏ) folded into one forward speed):
 
     box:          CBF joint limits ∩ velocity limits (Eq. 9–12), then reduced to u
     interaction:  per arm, (K_M/Ts + K_D) J q̇ = admittance (Eq. 24) or hand-guiding (Eq. 25)
@@ -10,8 +10,10 @@ u (q̇ itself, or q̇ with the tracked base's (ẋ, ẏ) folded into one forward
 
 Each task's arithmetic lives in its own module (:mod:`vendemmia.tasks`) as a compiled
 function that the task's class uses too; this module only gathers the inputs and places the
-rows. :func:`command_from_solution` maps the solution back to q̇ and the TCP twists J q̇.
-Everything is written into buffers that the controller preallocates.
+rows. :func:`command_from_solution` maps the solution back to q̇ and the TCP twists J q̇;
+:func:`run_tick` is the whole tick on the buffers of a tick table, which the engine
+(:mod:`vendemmia.control.compiled.engine`) preallocates. The reference engine
+(:mod:`vendemmia.control.reference`) is the same tick in NumPy, task by task.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from vendemmia.hqp.active_set import clamp_and_certify
+from vendemmia.control.compiled.tick_table import buffer, scalar_slot
+from vendemmia.hqp.compiled_check import certify_in_place
 from vendemmia.robot.compiled_kinematics import forward_into
 from vendemmia.tasks.admittance import admittance_target_into
 from vendemmia.tasks.gaze import gaze_rows_into
@@ -32,9 +35,9 @@ from vendemmia.validation import PHYSICAL_LIMIT, FloatArray
 __all__ = [
     "BAD_READING_FIELDS",
     "BASE_NONE",
-    "assemble_and_check",
     "assemble_hierarchy",
     "command_from_solution",
+    "run_tick",
 ]
 
 #: ``base[0]`` when the robot has no planar base (u is q̇ itself).
@@ -244,44 +247,55 @@ def _twists_into(jacobian: FloatArray, qdot: FloatArray, twists: FloatArray) -> 
 
 
 @nb.njit(cache=True, nogil=True)
-def assemble_and_check(
-    q: FloatArray, model: int, data: int, qpos: FloatArray, qpos_index: np.ndarray,
-    jacobian_sites: np.ndarray, jacobians: FloatArray, dof_index: np.ndarray,
-    site_xpos: FloatArray, site_xmat: FloatArray, tcp_sites: np.ndarray, head_site: int,
-    wrenches: FloatArray, qdot: FloatArray, previous_twists: FloatArray,
-    hand_guided: np.ndarray, targets: FloatArray, gaze_target: FloatArray, gains: FloatArray,
-    limits: FloatArray, nominal: FloatArray, bounded: np.ndarray, posture_rows: np.ndarray,
-    scalars: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
-    q_rows: FloatArray, rows: FloatArray, row_targets: FloatArray, box: FloatArray,
-    poses: FloatArray, relaxation: FloatArray, offsets: np.ndarray, box_lower: FloatArray,
-    box_upper: FloatArray,
-    regularization: float, hold_tolerance: float, guess: np.ndarray, x_levels: FloatArray,
-    norms2: FloatArray, qdot_command: FloatArray, twists: FloatArray,
-) -> tuple[int, int]:
-    """The whole compiled tick: :func:`assemble_hierarchy`, then the solver's active-set
-    check (:func:`vendemmia.hqp.active_set.clamp_and_certify`, on the solver's buffers from
-    ``HierarchicalSolver.check_buffers``) and, when it settles both levels,
-    :func:`command_from_solution` into ``qdot_command`` and ``twists``.
+def run_tick(table: np.ndarray, regularization: float, hold_tolerance: float) -> int:
+    """The whole compiled tick on the buffers of a :class:`~vendemmia.control.compiled.
+    tick_table.TickTable` (each looked up by its name): :func:`assemble_hierarchy`, then the
+    solver's active-set check (:func:`vendemmia.hqp.compiled_check.certify_in_place`, ε and
+    δ the solver's) and, when it settles every level, :func:`command_from_solution` into
+    ``qdot_command`` and ``twists``.
 
     Returns:
-        (rows, levels certified): rows < 0 is :func:`assemble_hierarchy`'s error code;
-        levels certified < 2 leaves the tick to the DAQP cascade (−1: a bad box).
+        the rows of the hierarchy, or :func:`assemble_hierarchy`'s negative error code; the
+        number of levels certified goes to the table's ``certified_out`` slot (fewer than
+        the levels leaves the tick to the DAQP cascade, −1 is a bad box).
     """
+    q = buffer(table, "q")
+    kept = buffer(table, "kept")
+    jacobian = buffer(table, "jacobian")
+    rows = buffer(table, "rows")
+    row_targets = buffer(table, "row_targets")
+    box = buffer(table, "box")
+    base = buffer(table, "base")
+    table[scalar_slot("certified_out")] = 0
     m = assemble_hierarchy(
-        q, model, data, qpos, qpos_index, jacobian_sites, jacobians, dof_index, site_xpos,
-        site_xmat, tcp_sites, head_site, wrenches, qdot, previous_twists, hand_guided,
-        targets, gaze_target, gains, limits, nominal, bounded, posture_rows, scalars, base,
-        kept, jacobian, q_rows, rows, row_targets, box, poses, relaxation,
+        q=q, model=table[scalar_slot("model")], data=table[scalar_slot("data")],
+        qpos=buffer(table, "qpos"), qpos_index=buffer(table, "qpos_index"),
+        jacobian_sites=buffer(table, "jacobian_sites"), jacobians=buffer(table, "jacobians"),
+        dof_index=buffer(table, "dof_index"), site_xpos=buffer(table, "site_xpos"),
+        site_xmat=buffer(table, "site_xmat"), tcp_sites=buffer(table, "tcp_sites"),
+        head_site=table[scalar_slot("head_site")], wrenches=buffer(table, "wrenches"),
+        qdot=buffer(table, "qdot"), previous_twists=buffer(table, "previous_twists"),
+        hand_guided=buffer(table, "hand_guided"), targets=buffer(table, "targets"),
+        gaze_target=buffer(table, "gaze_target"), gains=buffer(table, "gains"),
+        limits=buffer(table, "limits"), nominal=buffer(table, "nominal"),
+        bounded=buffer(table, "bounded"), posture_rows=buffer(table, "posture_rows"),
+        scalars=buffer(table, "scalars"), base=base, kept=kept, jacobian=jacobian,
+        q_rows=buffer(table, "q_rows"), rows=rows, row_targets=row_targets, box=box,
+        poses=buffer(table, "poses"), relaxation=buffer(table, "relaxation"),
     )
     if m < 0:
-        return m, 0
-    offsets[2] = m
+        return m
+    offsets = buffer(table, "offsets")
+    offsets[offsets.shape[0] - 1] = m
     n_u = kept.shape[0]
-    done = clamp_and_certify(
-        box[0, :n_u], box[1, :n_u], box_lower, box_upper, rows[:m], row_targets[:m], offsets,
-        regularization, hold_tolerance, guess, x_levels, norms2,
+    x_levels = buffer(table, "x_levels")
+    done = certify_in_place(
+        box[0, :n_u], box[1, :n_u], buffer(table, "box_lower"), buffer(table, "box_upper"),
+        rows[:m], row_targets[:m], offsets, regularization, hold_tolerance,
+        buffer(table, "guess"), x_levels, buffer(table, "norms2"),
     )
     if done == offsets.shape[0] - 1:
-        command_from_solution(x_levels[done - 1], q, base, kept, jacobian, qdot_command,
-                              twists)
-    return m, done
+        command_from_solution(x_levels[done - 1], q, base, kept, jacobian,
+                              buffer(table, "qdot_command"), buffer(table, "twists"))
+    table[scalar_slot("certified_out")] = done
+    return m
