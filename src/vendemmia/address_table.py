@@ -153,6 +153,16 @@ class AddressTable(HoldsAddresses):
         self._addresses = tuple(tuple(a.ctypes.data for a in c) for c in choices)
         self._keep_alive = keep_alive
 
+    def address_slot(self, name: str) -> int:
+        """The index in :attr:`table` of the address of entry ``name`` (its length follows):
+        for a caller that rewrites them every call (:meth:`use` and :meth:`set_length` check
+        their arguments)."""
+        return 3 * self._entry[name]
+
+    def addresses(self, name: str) -> tuple[int, ...]:
+        """The addresses of the arrays entry ``name`` may point to (see :meth:`use`)."""
+        return self._addresses[self._entry[name]]
+
     def scalar_slot(self, name: str) -> int:
         """The index in :attr:`table` of the scalar ``name``."""
         return self._scalar[name]

@@ -70,6 +70,10 @@ __all__ = ["ENGINES", "SharedController"]
 #: The tick engines a controller can run (see vendemmia.control.engine).
 ENGINES = ("compiled", "reference")
 _BAD_READING = f"contains NaN or Inf, or a value beyond ±{PHYSICAL_LIMIT:g}"
+_F64 = np.dtype(np.float64)
+# Module constants: an Enum member looked up on its class costs 10× a global (0.15 µs).
+_AUTONOMOUS = ArmMode.AUTONOMOUS
+_HAND_GUIDING = ArmMode.HAND_GUIDING
 
 
 def _as_reading(field: str, value: object, shape: tuple[int, ...]) -> FloatArray | str:
@@ -77,7 +81,7 @@ def _as_reading(field: str, value: object, shape: tuple[int, ...]) -> FloatArray
     cannot be used. Only real numbers are readings (not booleans, complex numbers, text or
     other objects). Finiteness and magnitude are left to the engine, which checks them in
     the same pass as the rows."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == shape:
+    if isinstance(value, np.ndarray) and value.dtype == _F64 and value.shape == shape:
         return value
     try:
         array = np.asarray(value)
@@ -279,18 +283,20 @@ class SharedController:
                 raise InputError(field, message)
             return self._reject(readings, modes)
         q_array, qdot_array, wrench_array, gaze_array = readings
-        if not self._initialised or self._returning(modes):
+        returning = self._returning(modes)
+        if not self._initialised or returning:
             if not _bounded(q_array):
                 return self._bad_reading("q", strict, modes)
             if not self._initialised:
                 self.reset(q_array)
         if modes is not None:
-            self._switch_modes(modes, q_array)
-        arm_targets = [None if self._modes[name] is ArmMode.HAND_GUIDING
+            self._switch_modes(modes, returning, q_array)
+        arm_modes = [self._modes[name] for name in self.arm_names]
+        arm_targets = [None if mode is _HAND_GUIDING
                        else self._target(name, None if targets is None else targets.get(name))
-                       for name in self.arm_names]
-        result = self.engine.tick(q_array, qdot_array, wrench_array, arm_targets,
-                                  [self._modes[name] for name in self.arm_names], gaze_array)
+                       for name, mode in zip(self.arm_names, arm_modes, strict=True)]
+        result = self.engine.tick(q_array, qdot_array, wrench_array, arm_targets, arm_modes,
+                                  gaze_array)
         return self._output(result, strict, modes)
 
     def _check_mappings(self, targets: Mapping[str, EndEffectorTarget | None] | None,
@@ -343,12 +349,12 @@ class SharedController:
         if modes is None:
             return []
         return [name for name, mode in modes.items()
-                if mode is ArmMode.AUTONOMOUS and self._modes[name] is ArmMode.HAND_GUIDING]
+                if mode is _AUTONOMOUS and self._modes[name] is _HAND_GUIDING]
 
-    def _switch_modes(self, modes: Mapping[str, ArmMode], q: FloatArray) -> None:
-        """Apply ``modes``; an arm that comes back to autonomous is re-anchored at its TCP
-        pose at ``q`` (finite), so its spring K_P starts relaxed (Section III-C)."""
-        returning = self._returning(modes)
+    def _switch_modes(self, modes: Mapping[str, ArmMode], returning: list[str],
+                      q: FloatArray) -> None:
+        """Apply ``modes``; the arms ``returning`` to autonomous are re-anchored at their TCP
+        poses at ``q`` (finite), so their springs K_P start relaxed (Section III-C)."""
         if returning:
             kin = self.kinematics
             kin.update_unchecked(q)

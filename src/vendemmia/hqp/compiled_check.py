@@ -9,10 +9,11 @@ call, before returning to Python. This module is that handshake, in one object:
    they are new since the last call (after :meth:`HierarchicalSolver.reset`), so that the
    caller points its compiled code at them again;
 2. the caller's compiled code calls :func:`certify_in_place` on them;
-3. :meth:`CompiledCheck.result` turns the outcome into an :class:`~vendemmia.hqp.HqpResult`:
-   the certified solution when every level was settled, else the DAQP cascade's on the same
-   stacked rows (the check not run twice). The first tick after the solver's reset goes to
-   the cascade, as :meth:`HierarchicalSolver.solve` does: its result is then the same.
+3. :meth:`CompiledCheck.settled` says whether it settled every level; the
+   :class:`~vendemmia.hqp.HqpResult` is then :meth:`CompiledCheck.certified_result`, else
+   :meth:`CompiledCheck.cascade_result`, the DAQP cascade's on the same stacked rows (the
+   check not run twice). The first tick after the solver's reset goes to the cascade, as
+   :meth:`HierarchicalSolver.solve` does: its result is then the same.
 """
 
 from __future__ import annotations
@@ -56,18 +57,20 @@ class CompiledCheck:
 
     def settled(self, certified: int) -> bool:
         """Whether :func:`certify_in_place`, having certified ``certified`` levels, settled
-        the hierarchy (its solution in the buffers is the result)."""
+        the hierarchy: its solution in the buffers is the result (:meth:`certified_result`);
+        otherwise :meth:`cascade_result` solves it. False after the solver's reset, before
+        which there were no active sets to check: that tick is the cascade's, as in
+        :meth:`HierarchicalSolver.solve`."""
         return certified == len(self.names) and self._guessed
 
-    def result(self, certified: int, rows: FloatArray, targets: FloatArray,
-               offsets: np.ndarray, lower: FloatArray, upper: FloatArray,
-               check_time_s: float) -> HqpResult:
-        """The solution of the hierarchy ``rows x = targets`` (level ``i`` the rows
-        ``offsets[i]:offsets[i + 1]``) under ``lower ≤ x ≤ upper``, given that
-        :func:`certify_in_place` settled its first ``certified`` levels in ``check_time_s``
-        seconds: the certified solution when it settled them all, else the DAQP cascade's
-        (also when the solver had no active sets to check before :meth:`buffers`)."""
-        if self.settled(certified):
-            return self.solver.certified_result(self.names, check_time_s / len(self.names))
+    def certified_result(self, check_time_s: float) -> HqpResult:
+        """The result of a hierarchy the check settled in ``check_time_s`` seconds."""
+        return self.solver.certified_result(self.names, check_time_s / len(self.names))
+
+    def cascade_result(self, rows: FloatArray, targets: FloatArray, offsets: np.ndarray,
+                       lower: FloatArray, upper: FloatArray) -> HqpResult:
+        """The DAQP cascade's solution of ``rows x = targets`` (level ``i`` the rows
+        ``offsets[i]:offsets[i + 1]``) under ``lower ≤ x ≤ upper`` (the check not run
+        again)."""
         return self.solver.solve_stacked(rows, targets, offsets, self.names, lower, upper,
                                          check=False)

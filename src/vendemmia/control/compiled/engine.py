@@ -40,6 +40,8 @@ from vendemmia.validation import FloatArray
 
 __all__ = ["CompiledEngine"]
 
+_HAND_GUIDING = ArmMode.HAND_GUIDING  # (a module constant: an Enum member's lookup costs 10×)
+
 
 class CompiledEngine(HoldsAddresses):
     """The compiled tick (module docstring).
@@ -76,21 +78,39 @@ class CompiledEngine(HoldsAddresses):
         }
         self._base, self._kept = constants["base"], constants["kept"]
         # Readings, the assembled hierarchy and the results.
-        self._readings = {
-            "q": np.zeros(n), "qdot": np.zeros(n), "wrenches": np.zeros((arms, 6)),
-            "gaze_target": np.zeros(3), "hand_guided": np.zeros(arms, dtype=np.int8),
-            "targets": np.zeros((arms, TARGET_SIZE)),
-        }
+        self._q, self._qdot, self._gaze = np.zeros(n), np.zeros(n), np.zeros(3)
+        self._wrenches = np.zeros((arms, 6))
+        self._hand_guided = np.zeros(arms, dtype=np.int8)
+        self._targets = np.zeros((arms, TARGET_SIZE))
         self._previous_twists = np.zeros((arms, 6))  # of the previous command
         self._measured_twists = np.zeros((arms, 6))  # J q̇ of a measured q̇
+        # The results, one block (copied out at once): q̇ (n), the TCP twists (arms × 6),
+        # the TCP poses (arms × 12), the largest CBF relaxation.
+        ends = np.cumsum([n, 6 * arms, 12 * arms, 1]).tolist()
+        self._results = np.zeros(ends[-1])
+        self._result_parts = (slice(0, ends[0]), slice(ends[0], ends[1]),
+                              slice(ends[1], ends[2]))
+        results = {
+            "qdot_command": self._results[: ends[0]],
+            "twists": self._results[ends[0] : ends[1]].reshape(arms, 6),
+            "poses": self._results[ends[1] : ends[2]].reshape(arms, 12),
+            "relaxation": self._results[ends[2] :],
+        }
         self._work = {
             "jacobian": np.zeros((6 * arms, n)), "q_rows": np.zeros((2 + n, n)),
             "rows": np.zeros((6 * arms + 2 + n, n_u)), "row_targets": np.zeros(6 * arms + 2 + n),
             "box": np.zeros((5, n)), "offsets": np.array([0, 6 * arms, 6 * arms], dtype=np.int64),
-            "qdot_command": np.zeros(n), "twists": np.zeros((arms, 6)),
-            "poses": np.zeros((arms, 12)), "relaxation": np.zeros(1),
         }
-        self._constants = constants
+        self._buffers = {
+            **constants, **self._work, **results,
+            "q": self._q, "qdot": self._qdot, "wrenches": self._wrenches,
+            "gaze_target": self._gaze, "hand_guided": self._hand_guided,
+            "targets": self._targets,
+            # v_p of Eq. 20: the previous command's twists, or J q̇ from a measured q̇.
+            "previous_twists": (self._previous_twists, self._measured_twists),
+        }
+        box = self._work["box"]
+        self._box_u = (box[0, :n_u], box[1, :n_u])
         self._packed_from: list[EndEffectorTarget | None] = [None] * arms
         self._table: TickTable | None = None
         self._solved = False
@@ -99,17 +119,21 @@ class CompiledEngine(HoldsAddresses):
         """A table of every buffer of the tick, with the solver's check buffers ``check``."""
         kin = self.kinematics
         buffers = {
-            **self._readings, **self._constants, **self._work,
-            # v_p of Eq. 20: the previous command's twists, or J q̇ from a measured q̇.
-            "previous_twists": (self._previous_twists, self._measured_twists),
+            **self._buffers, **check._asdict(),
             "qpos": kin.qpos, "qpos_index": kin.qpos_index,
             "jacobian_sites": kin.jacobian_sites, "jacobians": kin.jacobians,
             "dof_index": kin.dof_index, "site_xpos": kin.site_xpos,
             "site_xmat": kin.site_xmat, "tcp_sites": kin.tcp_site_ids,
-            **check._asdict(),
         }
         head = self.tasks.head_site
-        return TickTable(buffers, kin.model, kin.data, -1 if head is None else head)
+        table = TickTable(buffers, kin.model, kin.data, -1 if head is None else head)
+        # The entries a tick rewrites (see _prepare), and where its second result goes.
+        self._qdot_length = table.address_slot("qdot") + 1
+        self._gaze_length = table.address_slot("gaze_target") + 1
+        self._twists_address = table.address_slot("previous_twists")
+        self._previous_address, self._measured_address = table.addresses("previous_twists")
+        self._certified_slot = table.scalar_slot("certified_out")
+        return table
 
     def forget_motion(self) -> None:
         self._previous_twists.fill(0.0)
@@ -122,11 +146,7 @@ class CompiledEngine(HoldsAddresses):
         for _ in range(2):  # the first leaves the check no guess: the second settles
             self.tick(q, None, np.zeros((arms, 6)), pose_targets,
                       [ArmMode.HAND_GUIDING] * arms, None)
-        work = self._work
-        m = int(work["offsets"][-1])
-        self._command(self._check.result(0, work["rows"][:m], work["row_targets"][:m],
-                                         work["offsets"], work["box"][0, : self.tasks.n_u],
-                                         work["box"][1, : self.tasks.n_u], 0.0))
+        self._command(self._cascade(int(self._work["offsets"][-1])))
         self.solver.reset(free_guess_levels=len(LEVEL_NAMES))  # as a fresh controller
         self.forget_motion()
         self._solved = False
@@ -154,60 +174,68 @@ class CompiledEngine(HoldsAddresses):
         gaze_target: FloatArray | None,
     ) -> TickResult:
         """One command (see :meth:`vendemmia.control.engine.TickEngine.tick`)."""
-        table = self._prepare(q, qdot, wrenches, targets, modes, gaze_target)
+        cells = self._prepare(q, qdot, wrenches, targets, modes, gaze_target)
+        solver = self.solver
         start = perf_counter()
-        m = run_tick(table.table, self.solver.regularization, self.solver.hold_tolerance)
+        m = run_tick(cells, solver.regularization, solver.hold_tolerance)
         elapsed = perf_counter() - start
         self._solved = m >= 0
         if m < 0:
             return TickResult(np.zeros(self._n), np.zeros((0, 12)), np.zeros((self._arms, 6)),
                               0.0, None, BAD_READING_FIELDS[m])
-        work = self._work
-        certified = int(table.table[table.scalar_slot("certified_out")])
-        result = self._check.result(certified, work["rows"][:m], work["row_targets"][:m],
-                                    work["offsets"], work["box"][0, : self.tasks.n_u],
-                                    work["box"][1, : self.tasks.n_u], elapsed)
-        if self._check.settled(certified):  # q̇ and J q̇ computed in the compiled call
-            command, twists = work["qdot_command"].copy(), work["twists"].copy()
+        results = self._results.copy()  # q̇, twists, poses, relaxation: views of one copy
+        command_part, twists_part, poses_part = self._result_parts
+        poses = results[poses_part].reshape(self._arms, 12)
+        check = self._check
+        if check.settled(int(cells[self._certified_slot])):
+            result = check.certified_result(elapsed)
+            command = results[command_part]
+            twists = results[twists_part].reshape(self._arms, 6)
         else:
+            result = self._cascade(m)
             command, twists = self._command(result)
-        self._previous_twists[:] = twists
-        return TickResult(command, work["poses"].copy(), twists,
-                          float(work["relaxation"][0]), result)
+        self._previous_twists[...] = twists
+        return TickResult(command, poses, twists, results.item(-1), result)
+
+    def _cascade(self, m: int) -> HqpResult:
+        """The DAQP cascade on the assembled hierarchy of ``m`` rows."""
+        work = self._work
+        return self._check.cascade_result(work["rows"][:m], work["row_targets"][:m],
+                                          work["offsets"], *self._box_u)
 
     def _prepare(self, q: FloatArray, qdot: FloatArray | None, wrenches: FloatArray,
                  targets: Sequence[EndEffectorTarget | None], modes: Sequence[ArmMode],
-                 gaze_target: FloatArray | None) -> TickTable:
+                 gaze_target: FloatArray | None) -> np.ndarray:
         """Copy the tick's inputs into the buffers; return the table that points at them."""
-        readings = self._readings
-        readings["q"][:] = q
-        readings["wrenches"][:] = wrenches
-        measured = qdot is not None
-        if measured:
-            readings["qdot"][:] = qdot
+        self._q[...] = q
+        self._wrenches[...] = wrenches
+        if qdot is not None:
+            self._qdot[...] = qdot
         gaze = gaze_target is not None and self.tasks.head_site is not None
         if gaze:
-            readings["gaze_target"][:] = gaze_target
-        hand_guided, packed = readings["hand_guided"], readings["targets"]
+            self._gaze[...] = gaze_target
+        hand_guided, packed, packed_from = self._hand_guided, self._targets, self._packed_from
         for k, (mode, target) in enumerate(zip(modes, targets, strict=True)):
-            hand_guided[k] = mode is ArmMode.HAND_GUIDING
+            hand_guided[k] = mode is _HAND_GUIDING
             # Targets are immutable: the same object has the same numbers, packed already.
-            if target is not None and target is not self._packed_from[k]:
+            if target is not None and target is not packed_from[k]:
                 packed[k] = target.packed
-                self._packed_from[k] = target
+                packed_from[k] = target
         check, changed = self._check.buffers()
-        table = self._table
-        if table is None or changed:
-            table = self._table = self._new_table(check)
-        table.set_length("qdot", self._n if measured else 0)
-        table.use("previous_twists", 1 if measured else 0)
-        table.set_length("gaze_target", 3 if gaze else 0)
-        return table
+        if self._table is None or changed:
+            self._table = self._new_table(check)
+        # The entries that follow the inputs: a reading not given has length 0.
+        cells = self._table.table
+        cells[self._qdot_length] = 0 if qdot is None else self._n
+        cells[self._gaze_length] = 3 if gaze else 0
+        cells[self._twists_address] = (self._previous_address if qdot is None
+                                       else self._measured_address)
+        return cells
 
     def _command(self, result: HqpResult) -> tuple[FloatArray, FloatArray]:
         """q̇ = T u and the TCP twists J q̇ for the cascade's solution u."""
         command = np.empty(self._n)
         twists = np.empty((self._arms, 6))
-        command_from_solution(result.x, self._readings["q"], self._base, self._kept,
+        command_from_solution(result.x, self._q, self._base, self._kept,
                               self._work["jacobian"], command, twists)
         return command, twists
