@@ -389,15 +389,15 @@ class SharedController:
             return self._bad_reading(result.bad_field, strict, modes)
         assert result.hqp is not None
         failed = ", ".join(result.hqp.failed_levels)
-        return ControlOutput(
-            qdot=result.qdot,
-            status=ControlStatus.DEGRADED if failed else ControlStatus.OK,
-            reason=f"solver failed at level(s) {failed}" if failed else "",
-            modes=self._modes.copy(),
-            tcp_pose_array=result.tcp_pose_array,
-            tcp_twists=result.tcp_twists,
-            box_relaxation=result.box_relaxation,
-            hqp=result.hqp,
+        return ControlOutput(  # qdot, status, reason, modes, poses, twists, relaxation, hqp
+            result.qdot,
+            ControlStatus.DEGRADED if failed else ControlStatus.OK,
+            f"solver failed at level(s) {failed}" if failed else "",
+            self._modes.copy(),
+            result.tcp_pose_array,
+            result.tcp_twists,
+            result.box_relaxation,
+            result.hqp,
         )
 
     def _bad_reading(

@@ -165,55 +165,70 @@ def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _level(
-    level: int,
-    rows: np.ndarray,
-    targets: np.ndarray,
-    offsets: np.ndarray,
-    regularization: float,
-    hold_tolerance: float,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    guess: np.ndarray,
-    x_levels: np.ndarray,
-    norms2: np.ndarray,
-    free: np.ndarray,
-    nonzero: np.ndarray,
-    x: np.ndarray,
-    M: np.ndarray,
-    g: np.ndarray,
-    AF: np.ndarray,
-    Y: np.ndarray,
-    S: np.ndarray,
-    lam: np.ndarray,
-    residual: np.ndarray,
-    dropped: np.ndarray,
-    held: np.ndarray,
-) -> int:
+def _level(level: int, problem: tuple, tolerances: tuple, state: tuple,
+           scratch: tuple) -> int:
     """Solve one level under ``guess[level]`` and check its KKT conditions: _OK (solution in
     ``x_levels[level]``), _CORRECTED (the guess was wrong and is corrected: a violated free
     variable fixed at its bound, a fixed one with a wrong-sign multiplier freed) or _GIVE_UP
-    (a singular or badly conditioned system). The other arrays are scratch."""
-    n = rows.shape[1]
-    start = offsets[level]
-    stop = offsets[level + 1]
-    rows_i = stop - start
-    p = start  # rows held from the levels above
-    degenerate = False
-    # Fixed variables at their guessed bounds; the others are free.
+    (a singular or badly conditioned system).
+
+    ``problem`` is (rows, targets, offsets, lower, upper), ``tolerances`` (ε, δ), ``state``
+    (guess, x_levels, norms2) as in :func:`certify_equality_cascade`; ``scratch`` the work
+    arrays (see there)."""
+    nf = _fix_guessed(level, problem, state, scratch)
+    if nf < 0:
+        return _GIVE_UP
+    eps = _normal_equations(level, nf, problem, tolerances, state, scratch)
+    degenerate = _solve_kkt(level, nf, problem, state, scratch)
+    if degenerate < 0:
+        return _GIVE_UP
+    outcome = _primal_feasible(level, nf, problem, state, scratch)
+    if outcome != _OK:
+        return outcome
+    if not _holds_kept(level, problem, tolerances, state, scratch):
+        return _GIVE_UP
+    return _dual_feasible(level, eps, degenerate > 0, problem, state, scratch)
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _fix_guessed(level: int, problem: tuple, state: tuple, scratch: tuple) -> int:
+    """Set the variables guessed at a bound to it (x, free variables 0) and list the free
+    ones; return how many are free, −1 when a guessed bound is not finite."""
+    rows, _, _, lower, upper = problem
+    guess = state[0]
+    free, x = scratch[0], scratch[2]
     nf = 0
-    for j in range(n):
-        state = guess[level, j]
-        if state == AT_UPPER:
+    for j in range(rows.shape[1]):
+        value = guess[level, j]
+        if value == AT_UPPER:
             x[j] = upper[j]
-        elif state == AT_LOWER:
+        elif value == AT_LOWER:
             x[j] = lower[j]
         else:
             free[nf] = j
             nf += 1
             x[j] = 0.0
-        if state != FREE and not np.isfinite(x[j]):
-            return _GIVE_UP
+        if value != FREE and not np.isfinite(x[j]):
+            return -1
+    return nf
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _normal_equations(level: int, nf: int, problem: tuple, tolerances: tuple, state: tuple,
+                      scratch: tuple) -> float:
+    """Write M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
+    stiffness of the held rows Ê_Fᵀ Ê_F (normalised rows) and Ê_Fᵀ ê': constant on the
+    feasible set, it leaves the solution alone but gives every held direction unit
+    curvature, without which S = E M⁻¹ Eᵀ would mix curvatures ε and 1 (as in the DAQP
+    cascade, see vendemmia.hqp.solver). Return the level's ε."""
+    rows, targets, offsets, _, _ = problem
+    x_levels = state[1]
+    free, nonzero, x, M, g, AF = scratch[:6]
+    residual, held = scratch[9], scratch[11]
+    n = rows.shape[1]
+    start = offsets[level]
+    rows_i = offsets[level + 1] - start
+    p = start  # rows held from the levels above
     # Gather A_F and the residual b − A_fixed x_fixed (x holds 0 on the free entries).
     frobenius2 = 0.0
     for r in range(rows_i):
@@ -225,12 +240,7 @@ def _level(
         residual[r] = s
         for a in range(nf):
             AF[r, a] = rows[start + r, free[a]]
-    eps = max(regularization, MIN_RELATIVE_EPS * frobenius2 / n)
-    # M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
-    # stiffness of the held rows Ê_Fᵀ Ê_F (normalised rows) and Ê_Fᵀ ê': constant on the
-    # feasible set, it leaves the solution alone but gives every held direction unit
-    # curvature, without which S = E M⁻¹ Eᵀ would mix curvatures ε and 1 (as in the DAQP
-    # cascade, see vendemmia.hqp.solver).
+    eps = max(tolerances[0], MIN_RELATIVE_EPS * frobenius2 / n)
     for a in range(nf):
         g[a] = 0.0
         for b in range(a + 1):
@@ -265,9 +275,23 @@ def _level(
                 M[a, b] += value * AF[r, b]
     for a in range(nf):
         M[a, a] += eps
+    return eps
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple) -> int:
+    """Solve the KKT system of the level on the free variables (range-space method): x_F
+    into ``g``, the held rows' multipliers into ``lam``. Return −1 when M is not safely
+    positive definite, else the number of held rows dropped or nearly dependent (their
+    multipliers are then unreliable)."""
+    rows, _, offsets, _, _ = problem
+    free, M, g, Y, S, lam, dropped, held = (scratch[0], scratch[3], scratch[4], scratch[6],
+                                            scratch[7], scratch[8], scratch[10], scratch[11])
+    p = offsets[level]
     if not _cholesky(M, nf):
-        return _GIVE_UP
+        return -1
     _forward(M, nf, g)  # g ← u = L⁻¹ g
+    degenerate = 0
     if p > 0:
         # Y = L⁻¹ E_Fᵀ (row r of Y is L⁻¹ times held row r on the free variables), the
         # Schur complement S = Yᵀ Y, and λ = S⁻¹ (Yᵀ u − e') where e' = E x_prev −
@@ -289,7 +313,7 @@ def _level(
                 S[r, c] = t
         # A held row that depends on the others (held rows of a relaxed level, or rows that
         # only move joints fixed at their bounds) is dropped; it is checked at the end.
-        degenerate = _cholesky_dropping(S, p, dropped) > 0
+        degenerate = _cholesky_dropping(S, p, dropped)
         for r in range(p):
             if dropped[r]:
                 lam[r] = 0.0
@@ -301,8 +325,18 @@ def _level(
             for a in range(nf):
                 g[a] -= row[a] * value
     _backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
-    # Primal feasibility of the free variables; a violated one is fixed at the bound it
-    # crosses in the corrected guess.
+    return degenerate
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _primal_feasible(level: int, nf: int, problem: tuple, state: tuple,
+                     scratch: tuple) -> int:
+    """Copy the free variables' solution into x, clipped into the bounds; a free variable
+    beyond a bound (by more than the primal tolerance) is fixed at it in the guess:
+    _CORRECTED; a non-finite one: _GIVE_UP; else _OK."""
+    lower, upper = problem[3], problem[4]
+    guess = state[0]
+    free, x, g = scratch[0], scratch[2], scratch[4]
     corrected = False
     for a in range(nf):
         j = free[a]
@@ -322,24 +356,49 @@ def _level(
         if not np.isfinite(value):
             return _GIVE_UP
         x[j] = value
-    if corrected:
-        return _CORRECTED
-    if p > 0:
-        # Every held row must hold to the cascade's band: the dropped ones (consistent, not
-        # just dependent) and the others (whose Schur complement may be badly conditioned).
-        reach = 1.0
+    return _CORRECTED if corrected else _OK
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _holds_kept(level: int, problem: tuple, tolerances: tuple, state: tuple,
+                scratch: tuple) -> bool:
+    """Whether every held row holds to the cascade's band at x: the dropped ones
+    (consistent, not just dependent) and the others (whose Schur complement may be badly
+    conditioned)."""
+    rows, offsets = problem[0], problem[2]
+    x_levels = state[1]
+    x = scratch[2]
+    p = offsets[level]
+    if p == 0:
+        return True
+    n = rows.shape[1]
+    reach = 1.0
+    for j in range(n):
+        reach = max(reach, abs(x_levels[level - 1, j]))
+    for r in range(p):
+        drift = 0.0
+        norm2 = 0.0
         for j in range(n):
-            reach = max(reach, abs(x_levels[level - 1, j]))
-        for r in range(p):
-            drift = 0.0
-            norm2 = 0.0
-            for j in range(n):
-                drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
-                norm2 += rows[r, j] * rows[r, j]
-            if abs(drift) > hold_tolerance * reach * np.sqrt(norm2):
-                return _GIVE_UP
-    # Residual at the solution, then dual feasibility of the fixed variables:
-    # r_j = (Aᵀ(A x − b))_j + ε x_j + (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound.
+            drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
+            norm2 += rows[r, j] * rows[r, j]
+        if abs(drift) > tolerances[1] * reach * np.sqrt(norm2):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _dual_feasible(level: int, eps: float, degenerate: bool, problem: tuple, state: tuple,
+                   scratch: tuple) -> int:
+    """Dual feasibility of the fixed variables at x: r_j = (Aᵀ(A x − b))_j + ε x_j +
+    (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound. A wrong sign frees the variable
+    in the guess (_CORRECTED; _GIVE_UP when λ is not unique); otherwise the level's solution
+    and norms are stored: _OK."""
+    rows, targets, offsets, lower, upper = problem
+    guess, x_levels, norms2 = state
+    x, lam, residual = scratch[2], scratch[8], scratch[9]
+    n = rows.shape[1]
+    start, stop = offsets[level], offsets[level + 1]
+    p = start
     res2 = 0.0
     value2 = 0.0
     for r in range(start, stop):
@@ -350,9 +409,10 @@ def _level(
         s -= targets[r]
         residual[r - start] = s
         res2 += s * s
+    corrected = False
     for j in range(n):
-        state = guess[level, j]
-        if state == FREE or lower[j] == upper[j]:
+        value = guess[level, j]
+        if value == FREE or lower[j] == upper[j]:
             continue
         s = eps * x[j]
         magnitude = abs(s)  # the size of the terms summed: the tolerance is relative to it
@@ -365,7 +425,7 @@ def _level(
             s += term
             magnitude += abs(term)
         tol = _DUAL_TOL * magnitude
-        if (state == AT_UPPER and s > tol) or (state == AT_LOWER and s < -tol):
+        if (value == AT_UPPER and s > tol) or (value == AT_LOWER and s < -tol):
             if degenerate:
                 # With dependent held rows λ is not unique and this λ proves nothing.
                 return _GIVE_UP
@@ -428,13 +488,13 @@ def certify_equality_cascade(
     residual = np.empty(m)
     dropped = np.zeros(m, dtype=np.bool_)
     held = np.empty(m)
+    problem = (rows, targets, offsets, lower, upper)
+    tolerances = (regularization, hold_tolerance)
+    state = (guess, x_levels, norms2)
+    scratch = (free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held)
     for level in range(levels):
         for _ in range(_ATTEMPTS):
-            outcome = _level(
-                level, rows, targets, offsets, regularization, hold_tolerance, lower, upper,
-                guess, x_levels,
-                norms2, free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held,
-            )
+            outcome = _level(level, problem, tolerances, state, scratch)
             if outcome != _CORRECTED:
                 break
         if outcome != _OK:

@@ -19,14 +19,18 @@ from vendemmia.validation import FloatArray
 
 __all__ = [
     "DAQP_OPTIMAL",
+    "Accepted",
     "LevelSolution",
+    "Slack",
     "accept_solution",
     "daqp_reason",
     "equilibrated",
+    "inverse_row_norms",
     "leaves_no_slack",
     "level_size",
     "level_slack",
     "level_value",
+    "row_norms",
 ]
 
 #: DAQP's exit flag of an optimal solution (any other is a failure here).
@@ -50,12 +54,34 @@ _SCALE_SPREAD = 100.0
 _NULL_ROW = 1e-9
 
 
+class Slack(NamedTuple):
+    """What a level's rows give at a point (:func:`level_slack`): ``A x``, ``‖A x − b‖²``,
+    the inequality slack ``w`` and ``‖w‖²`` (None and 0 where the level has no such rows)."""
+
+    ax: FloatArray | None
+    eq2: float
+    w: FloatArray | None
+    in2: float
+
+    @property
+    def value(self) -> float:
+        """``‖A x − b‖² + ‖w‖²``: what the level minimises (Eq. 4)."""
+        return self.eq2 + self.in2
+
+
+class Accepted(NamedTuple):
+    """A solution of a level that :func:`accept_solution` accepted, and its slack there."""
+
+    x: FloatArray
+    slack: Slack
+
+
 class LevelSolution(NamedTuple):
-    """One level's QP: its solution ``x`` (None when every attempt failed), the solver's
+    """One level's QP: its accepted solution (None when every attempt failed), the solver's
     iterations, the multipliers of its last DAQP solve (None after a fallback) and why it
     failed (empty when it did not)."""
 
-    x: FloatArray | None
+    accepted: Accepted | None
     iterations: int
     lam: FloatArray | None
     reason: str
@@ -69,14 +95,14 @@ def daqp_reason(flag: int) -> str:
 
 
 def accept_solution(x: FloatArray, level: Level, held_rows: FloatArray, lower: FloatArray,
-                    upper: FloatArray, box: tuple[FloatArray, FloatArray]) -> FloatArray | None:
-    """``x`` clipped into the box if it is finite and keeps every held row inside its band
-    (``lower``/``upper`` after the box's ``n`` entries, with a slip of ``_HOLD_SLIP``
-    relative to the row's value), else None."""
+                    upper: FloatArray, box: tuple[FloatArray, FloatArray]) -> Accepted | None:
+    """``x`` clipped into the box, with the level's slack there, if it is finite and keeps
+    every held row inside its band (``lower``/``upper`` after the box's ``n`` entries, with
+    a slip of ``_HOLD_SLIP`` relative to the row's value), else None."""
     np.maximum(x, box[0], out=x)
     np.minimum(x, box[1], out=x)
-    _, eq2, _, in2 = level_slack(level, x)
-    if not math.isfinite(eq2 + in2):
+    slack = level_slack(level, x)
+    if not math.isfinite(slack.value):
         return None
     k = held_rows.shape[0]
     if k:
@@ -86,7 +112,23 @@ def accept_solution(x: FloatArray, level: Level, held_rows: FloatArray, lower: F
         if not (np.all(values >= lower[n : n + k] - slip)
                 and np.all(values <= upper[n : n + k] + slip)):
             return None
-    return x
+    return Accepted(x, slack)
+
+
+def _squared_row_norms(matrix: FloatArray) -> FloatArray:
+    return np.square(matrix) @ np.ones(matrix.shape[1])
+
+
+def row_norms(matrix: FloatArray) -> FloatArray:
+    """The Euclidean norm of every row of ``matrix`` (with :func:`inverse_row_norms`, the
+    one place hqp computes them)."""
+    return np.sqrt(_squared_row_norms(matrix))
+
+
+def inverse_row_norms(matrix: FloatArray) -> FloatArray:
+    """1/‖row‖ for every row of ``matrix``; a zero row (squared norm below 1e-300) gets
+    1e150, so that it stays zero when scaled."""
+    return np.maximum(_squared_row_norms(matrix), 1e-300) ** -0.5
 
 
 def equilibrated(level: Level) -> Level | None:
@@ -95,8 +137,7 @@ def equilibrated(level: Level) -> Level | None:
     shorter than ``_NULL_ROW`` times the longest (zero rows, and rows that are rounding
     noise: a Jacobian column of a joint that does not move the task) count as zero: they
     take no part in the spread and are left as they are."""
-    norms = [np.sqrt(np.square(m) @ np.ones(m.shape[1]))
-             for m in (level.eq_matrix, level.ineq_matrix) if m is not None]
+    norms = [row_norms(m) for m in (level.eq_matrix, level.ineq_matrix) if m is not None]
     every = np.concatenate(norms)
     largest = float(every.max())
     meaningful = every[every > _NULL_ROW * largest]
@@ -126,17 +167,14 @@ def _inverse_norms(norms: FloatArray, largest: float) -> FloatArray:
 def leaves_no_slack(scaled: Level, x: FloatArray, slack_tolerance: float) -> bool:
     """True when the equilibrated level ``scaled`` leaves no slack at ``x``: below
     ``slack_tolerance`` relative to its rows' values, as for the status of any level."""
-    _, eq2, _, in2 = level_slack(scaled, x)
-    slack = math.sqrt(eq2 + in2)
+    slack = math.sqrt(level_slack(scaled, x).value)
     return slack <= slack_tolerance or slack <= slack_tolerance * (1.0 + level_size(scaled, x))
 
 
-def level_slack(
-    level: Level, x: FloatArray
-) -> tuple[FloatArray | None, float, FloatArray | None, float]:
-    """Return ``(A x, ‖A x − b‖², w, ‖w‖²)`` of ``level`` at ``x``, where
-    ``w = clip(C x, l, u) − C x`` is the smallest inequality slack (``None`` and 0 where the
-    level has no such rows)."""
+def level_slack(level: Level, x: FloatArray) -> Slack:
+    """``(A x, ‖A x − b‖², w, ‖w‖²)`` of ``level`` at ``x``, where ``w = clip(C x, l, u) −
+    C x`` is the smallest inequality slack (``None`` and 0 where the level has no such
+    rows)."""
     ax = w = None
     eq2 = in2 = 0.0
     Ae = level.eq_matrix
@@ -150,13 +188,12 @@ def level_slack(
         w = np.minimum(np.maximum(cx, level.ineq_lower), level.ineq_upper)
         w -= cx
         in2 = float(w @ w)
-    return ax, eq2, w, in2
+    return Slack(ax, eq2, w, in2)
 
 
 def level_value(level: Level, x: FloatArray) -> float:
     """``‖w‖²`` of ``level`` at ``x``: the squared slack norm the level minimises."""
-    _, eq2, _, in2 = level_slack(level, x)
-    return eq2 + in2
+    return level_slack(level, x).value
 
 
 def level_size(level: Level, x: FloatArray) -> float:

@@ -89,14 +89,16 @@ from vendemmia.hqp.active_set import (
 from vendemmia.hqp.level import Level
 from vendemmia.hqp.level_values import (
     DAQP_OPTIMAL,
+    Accepted,
     LevelSolution,
+    Slack,
     accept_solution,
     daqp_reason,
     equilibrated,
+    inverse_row_norms,
     leaves_no_slack,
     level_size,
     level_slack,
-    level_value,
 )
 from vendemmia.hqp.null_space import solve_in_null_space
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
@@ -107,8 +109,6 @@ __all__ = ["CheckBuffers", "HierarchicalSolver"]
 _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
-# 0-d arrays: a ufunc converts a Python float on every call but takes an array as it is.
-_TINY_SQUARED = np.array(1e-300)  # squared norm below which a row counts as zero
 # A held inequality band narrower than this (normalised) gets stiffness like an equality row:
 # the stiffness then changes the cost by at most ½(1e-6)² per row.
 _THIN_BAND = 1e-6
@@ -171,6 +171,18 @@ class _Workspace:
         self.proximal = False  # the model is in DAQP's proximal mode
         self.calm = 0  # solves in a row that succeeded with that widening or mode
 
+    def note_success(self) -> None:
+        """Count a solve that succeeded: after ``_CALM_SOLVES`` in a row with widened holds
+        or in the proximal mode, try thinner holds and the plain mode again."""
+        if self.widen > 1.0 or self.proximal:
+            self.calm += 1
+            if self.calm >= _CALM_SOLVES:
+                self.widen = max(1.0, self.widen / 10.0)
+                if self.proximal:
+                    self.proximal = False
+                    self.model = None
+                self.calm = 0
+
     def allocate(
         self, n: int, n_eq: int, n_ineq: int, n_held: int, n_stiff: int, regularization: float
     ) -> None:
@@ -198,6 +210,29 @@ class _Workspace:
             self.rows = np.zeros((n_held + n_ineq, n_z))
             self.rows[n_held:, n:] = np.eye(n_ineq)
         self.sense = np.zeros(n + n_held + n_ineq, dtype=np.intc)
+
+
+def _remember_active_set(state: np.ndarray, solution: LevelSolution, satisfied: bool,
+                         box: tuple[FloatArray, FloatArray]) -> None:
+    """Write into ``state`` which bounds a level's solution sits on (the next solve's guess
+    for the active-set check): from DAQP's multipliers when it solved the level as given,
+    else from where the solution lies; all free when it failed."""
+    state[:] = FREE
+    if solution.accepted is None:
+        return
+    if solution.lam is not None and not satisfied:
+        np.sign(solution.lam[: state.shape[0]], out=state, casting="unsafe")
+        return
+    x = solution.accepted.x
+    state[x >= box[1]] = AT_UPPER
+    state[x <= box[0]] = AT_LOWER
+
+
+def _report(level: Level, slack: Slack, status: LevelStatus, solution: LevelSolution,
+            elapsed: float) -> LevelReport:
+    """The report of a level solved (or failed, the previous iterate kept) with ``slack``."""
+    return LevelReport(level.name, status, math.sqrt(slack.value), math.sqrt(slack.eq2),
+                       math.sqrt(slack.in2), solution.iterations, elapsed, solution.reason)
 
 
 class HierarchicalSolver:
@@ -254,7 +289,7 @@ class HierarchicalSolver:
         if not isinstance(equilibrate, bool):
             raise InputError("equilibrate", f"must be a bool, got {equilibrate!r}")
         self.equilibrate = equilibrate
-        self._delta = np.array(self.hold_tolerance)
+        self._delta = self.hold_tolerance
         self._settings = {"primal_tol": self.primal_tolerance, "iter_limit": iteration_limit}
         # DAQP's proximal mode solves a sequence of problems regularised by eps_prox, each
         # centred on the previous solution, converging to the minimiser of the given one:
@@ -281,7 +316,6 @@ class HierarchicalSolver:
         self._neg_centre = np.empty(rows)  # -â x* of each stiff row
         self._bl = np.empty(self.n + rows)
         self._bu = np.empty(self.n + rows)
-        self._ones = np.ones(self.n)
         self._stacked_rows = np.empty((rows, self.n))
         self._stacked_targets = np.empty(rows)
 
@@ -315,120 +349,103 @@ class HierarchicalSolver:
         """:meth:`solve` on a checked box; ``certify=False`` skips the active-set check (the
         caller has just tried it)."""
         n = self.n
-        total_rows = 0
-        for index, level in enumerate(levels):
-            if not isinstance(level, Level):
-                kind = type(level).__name__
-                raise InputError(f"levels[{index}]", f"expected a Level, got {kind}")
-            if level._n != n:
-                raise InputError(
-                    f"level {level.name!r}", f"has {level._n} columns but the solver has n={n}"
-                )
-            total_rows += level._m_eq + level._m_ineq
-        if total_rows > self._capacity:
-            self._grow(total_rows)
-        held, bl, bu = self._held, self._bl, self._bu
-        neg_centre = self._neg_centre
+        self._check_levels(levels)
         # While no inequality row is held, the held rows are the stiff rows: share the store.
         shared = not any(level._m_ineq for level in levels[:-1])
-        stiff = held if shared else self._stiff
+        stiff = self._held if shared else self._stiff
         # Copy the box in front of the bound vectors, infinities as DAQP's ±1e30.
-        box_lo, box_hi = bl[:n], bu[:n]
-        if not clamp_box(lo, hi, box_lo, box_hi):
+        box = (self._bl[:n], self._bu[:n])
+        if not clamp_box(lo, hi, *box):
             self._reject_box(lo, hi)
         # An all-equality hierarchy whose active sets have not changed since the last solve
         # needs no QP: check them exactly (see vendemmia.hqp.active_set).
         equality_only = shared and not levels[-1]._m_ineq if levels else False
         if equality_only:
-            certified = self._certify_levels(levels, box_lo, box_hi) if certify else None
+            certified = self._certify_levels(levels, *box) if certify else None
             if certified is not None:
                 return certified
-            guess = self._guess
-            if guess.shape[0] != len(levels):
-                guess = self._guess = np.zeros((len(levels), n), dtype=np.int8)
-        workspaces = self._workspaces
-        # Two workspaces per level index: the level as given, and the level equilibrated.
-        while len(workspaces) < 2 * len(levels):
-            workspaces.append(_Workspace())
+            if self._guess.shape[0] != len(levels):
+                self._guess = np.zeros((len(levels), n), dtype=np.int8)
+        while len(self._workspaces) < 2 * len(levels):  # per level: as given, equilibrated
+            self._workspaces.append(_Workspace())
 
-        slack_tol = self.slack_tolerance
-        last = len(levels) - 1
-        k = 0  # rows held so far
-        k_s = 0  # of which stiff rows (held rows that cannot move: see the module docstring)
+        k = k_s = 0  # rows held so far, of which stiff (held rows that cannot move)
         x = None  # the current iterate; None stands for the origin clipped into the box
         reports = []
         # Bound ranges of the held rows of relaxed levels: only those are ever widened (see
         # _recover), so a satisfied level above stays held to δ.
         widenable: list[slice] = []
-        box = (box_lo, box_hi)
-
         for index, level in enumerate(levels):
             start = perf_counter()
-            stores = (held, stiff, neg_centre, k, k_s)
-            # A level whose rows differ widely in scale is first solved equilibrated (each
-            # row divided by its norm): if that leaves no slack, it is the level's optimum
-            # whatever the weights (Eq. 4 included); otherwise the level is infeasible and
-            # its optimum is the one of the rows as given.
-            scaled = equilibrated(level) if self.equilibrate else None
-            satisfied = False
-            solution = None
-            if scaled is not None:
-                solution = self._level_qp(workspaces[2 * index + 1], scaled, stores, x, box,
-                                          widenable)
-                satisfied = (solution.x is not None
-                             and leaves_no_slack(scaled, solution.x, slack_tol))
-            if not satisfied:
-                first_pass = solution
-                solution = self._level_qp(workspaces[2 * index], level, stores, x, box,
-                                          widenable, refine=scaled is not None)
-                if solution.x is None and first_pass is not None and first_pass.x is None:
-                    solution = first_pass._replace(
-                        reason=f"{solution.reason}; equilibrated: {first_pass.reason}")
-            x_new = solution.x
-            failed = x_new is None
-            if equality_only:
-                # Remember which bounds this level's solution sits on, for the next solve.
-                state = guess[index]
-                if failed:
-                    state[:] = FREE
-                elif solution.lam is not None and not satisfied:
-                    np.sign(solution.lam[:n], out=state, casting="unsafe")
-                else:
-                    state[:] = FREE
-                    state[x_new >= box_hi] = AT_UPPER
-                    state[x_new <= box_lo] = AT_LOWER
+            stores = (self._held, stiff, self._neg_centre, k, k_s)
+            solution, satisfied = self._solve_level(index, level, stores, x, box, widenable)
+            if equality_only:  # which bounds the solution sits on, for the next solve
+                _remember_active_set(self._guess[index], solution, satisfied, box)
             elapsed = perf_counter() - start
-            if failed:
-                if x is None:
-                    x = np.minimum(np.maximum(0.0, box_lo), box_hi)
-                _, eq2, _, in2 = level_slack(level, x)
-                slack = math.sqrt(eq2 + in2)
-                reports.append(LevelReport(level.name, _FAILED, slack, math.sqrt(eq2),
-                                           math.sqrt(in2), solution.iterations, elapsed,
-                                           solution.reason))
+            accepted = solution.accepted
+            if accepted is None:
+                x = np.minimum(np.maximum(0.0, box[0]), box[1]) if x is None else x
+                reports.append(_report(level, level_slack(level, x), _FAILED, solution,
+                                       elapsed))
                 continue
-            ax, eq2, w, in2 = level_slack(level, x_new)
-            slack = math.sqrt(eq2 + in2)
+            x, slack = accepted
             # Relaxed when the slack exceeds the tolerance relative to the rows' values
             # (computed only when the absolute test does not settle it); an equilibrated
             # level that left no slack was settled by the same test on its normalised rows.
-            relaxed = not satisfied and slack > slack_tol and slack > slack_tol * (
-                1.0 + level_size(level, x_new)
-            )
-            x = x_new
-            if index != last:  # hold the level for the levels below it
-                k, k_s = self._hold(level, x, ax, w, stores, relaxed, widenable)
-            reports.append(
-                LevelReport(level.name, _RELAXED if relaxed else _OPTIMAL, slack,
-                            math.sqrt(eq2), math.sqrt(in2), solution.iterations, elapsed)
-            )
-
+            norm, tol = math.sqrt(slack.value), self.slack_tolerance
+            relaxed = not satisfied and norm > tol and norm > tol * (1.0 + level_size(level, x))
+            if index != len(levels) - 1:  # hold the level for the levels below it
+                k, k_s = self._hold(level, x, slack, stores, relaxed, widenable)
+            reports.append(_report(level, slack, _RELAXED if relaxed else _OPTIMAL, solution,
+                                   elapsed))
         if x is None:  # no levels at all
-            x = np.minimum(np.maximum(0.0, box_lo), box_hi)
+            x = np.minimum(np.maximum(0.0, box[0]), box[1])
         return HqpResult(x, tuple(reports))
 
-    def _hold(self, level: Level, x: FloatArray, ax: FloatArray | None, w: FloatArray | None,
-              stores: tuple, relaxed: bool, widenable: list[slice]) -> tuple[int, int]:
+    def _check_levels(self, levels: Sequence[Level]) -> None:
+        """Raise InputError unless every level is a Level with ``n`` columns; grow the held
+        rows' store to fit them all."""
+        total_rows = 0
+        for index, level in enumerate(levels):
+            if not isinstance(level, Level):
+                kind = type(level).__name__
+                raise InputError(f"levels[{index}]", f"expected a Level, got {kind}")
+            if level._n != self.n:
+                raise InputError(f"level {level.name!r}",
+                                 f"has {level._n} columns but the solver has n={self.n}")
+            total_rows += level._m_eq + level._m_ineq
+        if total_rows > self._capacity:
+            self._grow(total_rows)
+
+    def _solve_level(self, index: int, level: Level, stores: tuple, x: FloatArray | None,
+                     box: tuple[FloatArray, FloatArray], widenable: list[slice],
+                     ) -> tuple[LevelSolution, bool]:
+        """Level ``index`` of the cascade: its solution, and whether it is the equilibrated
+        level's, which left no slack. A level whose rows differ widely in scale is first
+        solved equilibrated (each row divided by its norm): if that leaves no slack, it is
+        the level's optimum whatever the weights (Eq. 4 included); otherwise the level is
+        infeasible and its optimum is the one of the rows as given."""
+        workspaces = self._workspaces
+        scaled = equilibrated(level) if self.equilibrate else None
+        first_pass = None
+        if scaled is not None:
+            first_pass = self._level_qp(workspaces[2 * index + 1], scaled, stores, x, box,
+                                        widenable)
+            accepted = first_pass.accepted
+            if accepted is not None and leaves_no_slack(scaled, accepted.x,
+                                                        self.slack_tolerance):
+                # Its slack in the caller's units, for the report and the holds.
+                return first_pass._replace(accepted=Accepted(
+                    accepted.x, level_slack(level, accepted.x))), True
+        solution = self._level_qp(workspaces[2 * index], level, stores, x, box, widenable,
+                                  refine=scaled is not None)
+        if solution.accepted is None and first_pass is not None and first_pass.accepted is None:
+            solution = first_pass._replace(
+                reason=f"{solution.reason}; equilibrated: {first_pass.reason}")
+        return solution, False
+
+    def _hold(self, level: Level, x: FloatArray, slack: Slack, stores: tuple, relaxed: bool,
+              widenable: list[slice]) -> tuple[int, int]:
         """Append the rows of the solved ``level`` to the held rows, in bands of ``±δ``
         around their values at ``x`` (shifted by the optimal slack ``w`` for inequality
         rows), and the rows that cannot move to the stiff rows; return the new counts."""
@@ -436,7 +453,7 @@ class HierarchicalSolver:
         held, stiff, neg_centre, k, k_s = stores
         bl, bu = self._bl, self._bu
         delta = self._delta
-        ones = self._ones
+        ax, w = slack.ax, slack.w
         shared = stiff is held
         first = n + k
         Ae = level.eq_matrix
@@ -444,9 +461,7 @@ class HierarchicalSolver:
         m_e = level._m_eq
         m_i = level._m_ineq
         if m_e:
-            inv = np.square(Ae) @ ones
-            np.maximum(inv, _TINY_SQUARED, out=inv)
-            inv **= -0.5  # 1/‖a‖ (a zero row stays zero)
+            inv = inverse_row_norms(Ae)  # (a zero row stays zero)
             rows = np.multiply(Ae, inv[:, None], out=stiff[k_s : k_s + m_e])
             if not shared:
                 held[k : k + m_e] = rows
@@ -457,9 +472,7 @@ class HierarchicalSolver:
             k += m_e
             k_s += m_e
         if m_i:
-            inv = np.square(C) @ ones
-            np.maximum(inv, _TINY_SQUARED, out=inv)
-            inv **= -0.5
+            inv = inverse_row_norms(C)
             rows = np.multiply(C, inv[:, None], out=held[k : k + m_i])
             # Shift the band by the optimal slack w*, in normalised units.
             cl = level.ineq_lower
@@ -498,26 +511,62 @@ class HierarchicalSolver:
         ``refine`` (an infeasible level of widely spread row scales), a solution whose ε was
         raised above the solver's is refined (:meth:`_refine`), and the exact solve of
         :meth:`_null_space_qp` replaces it if its slack is lower."""
-        n = self.n
-        held, stiff, neg_centre, k, k_s = stores
-        bl, bu = self._bl, self._bu
-        Ae = level.eq_matrix
-        C = level.ineq_matrix
-        m_e = level._m_eq
-        m_i = level._m_ineq
-        if ws.key != (m_e, m_i, k, k_s):
-            ws.allocate(n, m_e, m_i, k, k_s, self.regularization)
+        k = stores[3]
+        if ws.key != (level._m_eq, level._m_ineq, k, stores[4]):
+            ws.allocate(self.n, level._m_eq, level._m_ineq, k, stores[4], self.regularization)
+        H, f = self._level_cost(ws, level, stores)
+        A, lower, upper = self._level_constraints(ws, level, stores, widenable)
+        flag, z, iterations, lam = self._daqp(ws, H, f, A, lower, upper)
+        accepted = None
+        if flag == DAQP_OPTIMAL:
+            accepted = accept_solution(z[: self.n] if level._m_ineq else z, level,
+                                       A[:k, : self.n], lower, upper, box)
+        if accepted is not None and refine:
+            accepted = self._refined(ws, level, accepted, H, f, A[:k, : self.n], lower, upper,
+                                     stores, x_prev, box)
+        if accepted is not None:
+            ws.note_success()
+            self._keep_widened_holds(lower, upper, k)
+            return LevelSolution(accepted, iterations, lam, "")
+        retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev, box,
+                              looser=False)
+        if retry is None:  # exact, before any hold is loosened
+            retry = self._null_space_qp(level, stores, lower, upper, x_prev, box)
+        if retry is None:
+            retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev,
+                                  box, looser=True)
+        if retry is None:
+            return LevelSolution(None, iterations, None,
+                                 f"DAQP {daqp_reason(flag)}; every fallback failed")
+        accepted, iterations = retry
+        self._keep_widened_holds(lower, upper, k)
+        return LevelSolution(accepted, iterations, None, "")
 
-        # Cost: [H; f] = augᵀ aug[:, :n] with aug = [√ε I, 0; A, -b; Â_stiff, -ĉ_stiff].
-        # The last block is the stiffness term over the held rows that cannot move.
+    def _keep_widened_holds(self, lower: FloatArray, upper: FloatArray, k: int) -> None:
+        """A solution that satisfies widened holds only (``lower``/``upper`` copies of the
+        bound vectors): keep those bands for the levels below."""
+        if lower.base is not self._bl and k:
+            n = self.n
+            self._bl[n : n + k] = lower[n : n + k]
+            self._bu[n : n + k] = upper[n : n + k]
+
+    def _level_cost(self, ws: _Workspace, level: Level, stores: tuple,
+                    ) -> tuple[FloatArray, FloatArray]:
+        """The level's Hessian and gradient: [H; f] = augᵀ aug[:, :n] with aug = [√ε I, 0;
+        A, −b; Â_stiff, −ĉ_stiff], the last block the stiffness term over the held rows that
+        cannot move (module docstring)."""
+        n = self.n
+        _, stiff, neg_centre, _, k_s = stores
         aug = ws.aug
+        m_e = level._m_eq
         if m_e:
-            aug[n : n + m_e, :n] = Ae
+            aug[n : n + m_e, :n] = level.eq_matrix
             np.negative(level.eq_target, out=aug[n : n + m_e, n])
             # ε, but at least MIN_RELATIVE_EPS times the mean curvature ‖A‖²_F / n: with
             # large rows (a Jacobian times a gain of 1e4, say) an absolute ε would sink
             # below the rounding of AᵀA and leave H numerically singular.
-            eps = max(self.regularization, MIN_RELATIVE_EPS * float(np.vdot(Ae, Ae)) / n)
+            eps = max(self.regularization,
+                      MIN_RELATIVE_EPS * float(np.vdot(level.eq_matrix, level.eq_matrix)) / n)
             if eps != ws.eps:
                 ws.diagonal[:] = math.sqrt(eps)
                 ws.eps = eps
@@ -526,88 +575,73 @@ class HierarchicalSolver:
             aug[n + m_e :, n] = neg_centre[:k_s]
         gram = ws.gram
         np.matmul(aug.T, ws.cols, out=gram)
-        # Constraints: the box (simple bounds), the held rows, the own rows [C, I].
-        if m_i:
-            H = ws.hess
-            f = ws.grad
-            H[:n, :n] = gram[:n]
-            f[:n] = gram[n]
+        if not level._m_ineq:
+            return gram[:n], gram[n]
+        ws.hess[:n, :n] = gram[:n]
+        ws.grad[:n] = gram[n]
+        return ws.hess, ws.grad
+
+    def _level_constraints(self, ws: _Workspace, level: Level, stores: tuple,
+                           widenable: list[slice]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The level's constraint rows and their bounds (after the box's simple bounds): the
+        held rows, then the level's own rows [C, I]; the holds widened while the workspace
+        needs it (see :meth:`_recover`)."""
+        n = self.n
+        held, k = stores[0], stores[3]
+        bl, bu = self._bl, self._bu
+        if level._m_ineq:
             A = ws.rows
             A[:k, :n] = held[:k]
-            A[k:, :n] = C
-            end = n + k + m_i
+            A[k:, :n] = level.ineq_matrix
+            end = n + k + level._m_ineq
             bl[n + k : end] = level.ineq_lower
             bu[n + k : end] = level.ineq_upper
         else:
-            H = gram[:n]
-            f = gram[n]
             A = held[:k]
             end = n + k
         lower, upper = bl[:end], bu[:end]
         if ws.widen > 1.0 and widenable:
-            # This level needed wider holds lately (see _recover): keep them a while.
             extra = (ws.widen - 1.0) * self.hold_tolerance
             lower, upper = lower.copy(), upper.copy()
             for rows in widenable:
                 lower[rows] -= extra
                 upper[rows] += extra
+        return A, lower, upper
 
+    def _daqp(self, ws: _Workspace, H: FloatArray, f: FloatArray, A: FloatArray,
+              lower: FloatArray, upper: FloatArray,
+              ) -> tuple[int, FloatArray | None, int, FloatArray | None]:
+        """DAQP on the level in its workspace's model (set up afresh, or updated in place
+        and so warm-started): its exit flag, solution, iterations and multipliers."""
         model = ws.model
         if model is None:
-            model = daqp.Model()
+            model = ws.model = daqp.Model()
             model.settings = self._settings
             flag = model.setup(H, f, A, upper, lower, ws.sense)[0]
-            ws.model = model
-        elif end > n:
+        elif lower.shape[0] > self.n:
             flag = model.update(H=H, f=f, A=A, bupper=upper, blower=lower)
         else:  # no constraint rows: DAQP fails to update an empty matrix
             flag = model.update(H=H, f=f, bupper=upper, blower=lower)
-        iterations = 0
-        lam = None
-        x = None
-        if flag >= 0:
-            z, _, flag, info = model.solve()
-            iterations = info["iterations"]
-            lam = info["lam"]
-            if flag == DAQP_OPTIMAL:
-                x = accept_solution(z[:n] if m_i else z, level, A[:k, :n], lower, upper, box)
-        if x is not None and refine:
-            if ws.eps > self.regularization:
-                x = self._refine(model, level, ws.eps, x, H, f, A[:k, :n], lower, upper, box)
-            # An infeasible level of widely spread row scales is the one case where DAQP's
-            # optimum is inaccurate (ill-conditioned in its own scaling): the exact solve
-            # in the null space of the holds is tried too, and the lower slack kept.
-            exact = self._null_space_qp(level, stores, lower, upper, x_prev, box)
-            if exact is not None and level_value(level, exact[0]) < level_value(level, x):
-                x = exact[0]
-        if x is not None:
-            if ws.widen > 1.0 or ws.proximal:
-                ws.calm += 1
-                if ws.calm >= _CALM_SOLVES:  # try thinner holds, the plain mode again
-                    ws.widen = max(1.0, ws.widen / 10.0)
-                    if ws.proximal:
-                        ws.proximal = False
-                        ws.model = None
-                    ws.calm = 0
-        else:
-            reason = daqp_reason(flag)
-            retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev, box,
-                                  looser=False)
-            if retry is None:  # exact, before any hold is loosened
-                retry = self._null_space_qp(level, stores, lower, upper, x_prev, box)
-            if retry is None:
-                retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev,
-                                      box, looser=True)
-            if retry is None:
-                return LevelSolution(None, iterations, None, f"DAQP {reason}; every fallback "
-                                 "failed")
-            x, iterations = retry
-            lam = None
-        if lower.base is not bl and k:
-            # x satisfies the widened or stretched holds only: keep them for the levels below.
-            bl[n : n + k] = lower[n : n + k]
-            bu[n : n + k] = upper[n : n + k]
-        return LevelSolution(x, iterations, lam, "")
+        if flag < 0:
+            return flag, None, 0, None
+        z, _, flag, info = model.solve()
+        return flag, z, info["iterations"], info["lam"]
+
+    def _refined(self, ws: _Workspace, level: Level, accepted: Accepted, H: FloatArray,
+                 f: FloatArray, held_rows: FloatArray, lower: FloatArray, upper: FloatArray,
+                 stores: tuple, x_prev: FloatArray | None, box: tuple[FloatArray, FloatArray],
+                 ) -> Accepted:
+        """An infeasible level of widely spread row scales, the one case where DAQP's optimum
+        is inaccurate (ill-conditioned in its own scaling): a raised ε's bias removed
+        (:meth:`_refine`), then the exact solve in the null space of the holds tried too,
+        and the lower slack kept."""
+        if ws.eps > self.regularization:
+            accepted = self._refine(ws.model, level, ws.eps, accepted, H, f, held_rows, lower,
+                                    upper, box)
+        exact = self._null_space_qp(level, stores, lower, upper, x_prev, box)
+        if exact is not None and exact[0].slack.value < accepted.slack.value:
+            return exact[0]
+        return accepted
 
     def solve_stacked(
         self,
@@ -742,7 +776,7 @@ class HierarchicalSolver:
         x_prev: FloatArray | None,
         box: tuple[FloatArray, FloatArray],
         looser: bool,
-    ) -> tuple[FloatArray, int] | None:
+    ) -> tuple[Accepted, int] | None:
         """Solve a level again after DAQP failed on it; return ``None`` if it fails again.
         Without ``looser`` the attempts 1–3 below, with it 4–6 (the caller tries the exact
         null-space solve between the two).
@@ -813,8 +847,9 @@ class HierarchicalSolver:
             z, _, flag, info = model.solve()
             if flag != DAQP_OPTIMAL:
                 continue
-            x = accept_solution(z[:n] if level._m_ineq else z, level, A[:n_held, :n], lo, hi, box)
-            if x is None:
+            accepted = accept_solution(z[:n] if level._m_ineq else z, level, A[:n_held, :n],
+                                       lo, hi, box)
+            if accepted is None:
                 continue
             if hessian is H:
                 # Keep the workspace (warm) for the next solves; a proximal one only until
@@ -832,12 +867,12 @@ class HierarchicalSolver:
             if factor > ws.widen:
                 ws.widen = factor
                 ws.calm = 0
-            return x, info["iterations"]
+            return accepted, info["iterations"]
         return None
 
-    def _refine(self, model: daqp.Model, level: Level, eps: float, x: FloatArray,
+    def _refine(self, model: daqp.Model, level: Level, eps: float, accepted: Accepted,
                 H: FloatArray, f: FloatArray, held_rows: FloatArray, lower: FloatArray,
-                upper: FloatArray, box: tuple[FloatArray, FloatArray]) -> FloatArray:
+                upper: FloatArray, box: tuple[FloatArray, FloatArray]) -> Accepted:
         """Remove the bias of a raised Tikhonov weight ``ε`` from a relaxed level's
         solution by proximal steps: the level solved again with ``½ε‖x − x_j‖²`` in place
         of ``½ε‖x‖²`` (only the linear term changes, ``f − ε x_j``, so DAQP starts from the
@@ -845,32 +880,27 @@ class HierarchicalSolver:
         curvature) outweighs the curvature of the small rows, and each step divides their
         error by about ``1 + σ²/ε``. Stops when the slack no longer shrinks, after
         ``_REFINEMENTS`` steps, or at the first step DAQP or the holds refuse."""
-        if leaves_no_slack(level, x, self.slack_tolerance):
-            return x
+        if leaves_no_slack(level, accepted.x, self.slack_tolerance):
+            return accepted
         n = self.n
         base = f.copy()
-        _, eq2, _, in2 = level_slack(level, x)
-        best = eq2 + in2
         for _ in range(_REFINEMENTS):
-            f[:n] = base[:n] - eps * x
+            f[:n] = base[:n] - eps * accepted.x
             if model.update(f=f) < 0:
                 break
             z, _, flag, _ = model.solve()
             if flag != DAQP_OPTIMAL:
                 break
             step = accept_solution(z[:n].copy(), level, held_rows, lower, upper, box)
-            if step is None:
+            if step is None or not step.slack.value < accepted.slack.value * (1.0 - 1e-9):
                 break
-            _, eq2, _, in2 = level_slack(level, step)
-            if not eq2 + in2 < best * (1.0 - 1e-9):
-                break
-            x, best = step, eq2 + in2
+            accepted = step
         f[:] = base
-        return x
+        return accepted
 
     def _null_space_qp(self, level: Level, stores: tuple, lower: FloatArray,
                        upper: FloatArray, x_prev: FloatArray | None,
-                       box: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, int] | None:
+                       box: tuple[FloatArray, FloatArray]) -> tuple[Accepted, int] | None:
         """The exact fallback (:mod:`vendemmia.hqp.null_space`): the level solved with the
         held rows that cannot move eliminated, from the previous iterate; ``(x, 0)`` if its
         solution keeps every hold, else None (also when quadprog is not installed)."""
@@ -881,8 +911,8 @@ class HierarchicalSolver:
                                    upper[n : n + k], x0, box[0], box[1])
         if x is None:
             return None
-        x = accept_solution(x, level, held[:k], lower, upper, box)
-        return None if x is None else (x, 0)
+        accepted = accept_solution(x, level, held[:k], lower, upper, box)
+        return None if accepted is None else (accepted, 0)
 
     def _box(self, field: str, value: ArrayLike) -> FloatArray:
         box = real_array(field, value)  # real numbers only: no booleans, no complex

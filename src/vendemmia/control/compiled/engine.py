@@ -215,8 +215,9 @@ class CompiledEngine(HoldsAddresses):
         if gaze:
             self._gaze[...] = gaze_target
         hand_guided, packed, packed_from = self._hand_guided, self._targets, self._packed_from
-        for k, (mode, target) in enumerate(zip(modes, targets, strict=True)):
-            hand_guided[k] = mode is _HAND_GUIDING
+        for k in range(self._arms):
+            hand_guided[k] = modes[k] is _HAND_GUIDING
+            target = targets[k]
             # Targets are immutable: the same object has the same numbers, packed already.
             if target is not None and target is not packed_from[k]:
                 packed[k] = target.packed
