@@ -106,7 +106,7 @@ def test_a_correct_guess_is_certified_with_the_reference_optimum() -> None:
     assert any(r.iterations > 0 for r in first.levels)  # DAQP solved the first one
     assert (first.x <= lo + 1e-12).any() and (first.x >= hi - 1e-12).any()
     rows, targets, offsets = _stack(levels)
-    guess = solver._guess.copy()
+    guess = solver.check_buffers(3).guess.copy()  # the active sets the solve left
     x_levels, norms2 = np.empty((3, N)), np.empty((3, 2))
     done = certify_equality_cascade(
         rows, targets, offsets, 1e-9, 1e-9, lo, hi, guess, x_levels, norms2

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import quadprog
 
+import vendemmia.hqp.fallbacks as fallbacks_module
 import vendemmia.hqp.solver as solver_module
 from vendemmia.errors import InputError
 from vendemmia.hqp import HierarchicalSolver, HqpResult, Level, LevelReport, LevelStatus
@@ -581,14 +582,14 @@ def _failing_daqp(monkeypatch: pytest.MonkeyPatch, n_vars: int | None, mode: str
             return x, fval, flag, info
 
     monkeypatch.setattr(solver_module.daqp, "Model", FailingModel)
-    real_fallback = solver_module.solve_in_null_space
+    real_fallback = fallbacks_module.solve_in_null_space
 
     def failing_fallback(level, *args):
         if n_vars is None or level.n + level.n_ineq == n_vars:
             return None, "failing on purpose"
         return real_fallback(level, *args)
 
-    monkeypatch.setattr(solver_module, "solve_in_null_space", failing_fallback)
+    monkeypatch.setattr(fallbacks_module, "solve_in_null_space", failing_fallback)
 
 
 def _three_levels() -> list[Level]:

@@ -6,13 +6,12 @@ import os
 import time
 
 import numpy as np
-from numba.core import caching
 
 from vendemmia import geometry
 from vendemmia.kernel_cache import (
     PACKAGE_DIR,
     PackageCacheLocator,
-    _Cache,
+    kernels_directory,
     prune,
     sources_digest,
 )
@@ -35,8 +34,7 @@ def test_digest_follows_every_source(tmp_path) -> None:
 
 
 def test_the_packages_kernels_go_to_the_directory_of_its_sources() -> None:
-    assert caching.CacheImpl._locator_classes[0] is PackageCacheLocator
-    root = _Cache.root
+    root = kernels_directory()
     assert root is not None and root.name == f"kernels-{sources_digest()[:16]}"
     locator = PackageCacheLocator.from_function(geometry.rotation_error_into.py_func,
                                                 geometry.__file__)

@@ -13,9 +13,22 @@ point one way, so no compiled kernel imports them (a test checks it), and editin
 does not compile the kernels again.
 
 :func:`register` installs the cache locator that does this (in front of Numba's own), for the
-functions defined in this package only. The directory is under ``$NUMBA_CACHE_DIR`` when
-that is set, else in the package's ``__pycache__`` when it is writable, else in the user's
-cache directory. The three most recent ``kernels-*`` directories are kept.
+functions defined in this package only.
+
+Why not Numba's public mechanism. Numba's only public setting for its cache is
+``NUMBA_CACHE_DIR`` (``numba.config.CACHE_DIR``): one directory for every cached kernel of the
+process, keyed, as by default, by each kernel's own source file and its stamp. Pointing it at
+a directory named by the digest would move every other library's kernels there too and
+override the user's own setting, and it would still be read before this package is imported
+only if set in the environment. A cache locator is the one place Numba lets a library choose
+where *its* kernels go; its base classes are not documented, so this module is kept small
+and ``tests/test_kernel_cache.py`` checks what it must do (a digest that follows every source,
+the kernels cached under ``kernels-<digest>``, old directories pruned). It must be installed
+before the package's first kernel is defined, hence in the package's ``__init__``.
+
+The directory is under ``$NUMBA_CACHE_DIR`` when that is set, else in the package's
+``__pycache__`` when it is writable, else in the user's cache directory. The three most
+recent ``kernels-*`` directories are kept.
 """
 
 from __future__ import annotations
@@ -108,6 +121,12 @@ def prune(base: Path, keep: int = KEEP) -> None:
         return
     for old in found[keep:]:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def kernels_directory() -> Path | None:
+    """The ``kernels-<digest>`` directory of this process's sources (None before
+    :func:`register`)."""
+    return _Cache.root
 
 
 def register(package_dir: Path = PACKAGE_DIR) -> Path:

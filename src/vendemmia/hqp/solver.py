@@ -86,6 +86,7 @@ from vendemmia.hqp.active_set import (
     clamp_and_certify,
     clamp_box,
 )
+from vendemmia.hqp.fallbacks import LevelFallbacks
 from vendemmia.hqp.level import Level
 from vendemmia.hqp.level_values import (
     DAQP_OPTIMAL,
@@ -100,8 +101,8 @@ from vendemmia.hqp.level_values import (
     level_size,
     level_slack,
 )
-from vendemmia.hqp.null_space import solve_in_null_space
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
+from vendemmia.hqp.workspace import Workspace
 from vendemmia.validation import FloatArray, as_positive, is_plain_float_array, real_array
 
 __all__ = ["CheckBuffers", "HierarchicalSolver"]
@@ -114,16 +115,10 @@ _FAILED = LevelStatus.SOLVER_FAILED
 _THIN_BAND = 1e-6
 # A held inequality row whose optimal slack exceeds this (relative) is violated, hence pinned.
 _PINNED = 1e-6
-# Widening factors of the holds tried when DAQP fails on a degenerate level, and the number of
-# solves in a row that must succeed at a widening before a tenfold thinner one is tried again.
-_WIDENINGS = (10.0, 100.0, 1000.0)
-_CALM_SOLVES = 50
 # DAQP's proximal regularisation for the fallback (see HierarchicalSolver.__init__); DAQP
 # raises it to 3e-6 times the largest curvature anyway.
 _EPS_PROX = 1e-6
 _STRONG_EPS_PROX = 1e-3  # the last resort
-# Proximal steps at most that remove a raised ε's bias (HierarchicalSolver._refine).
-_REFINEMENTS = 4
 
 
 def _is_vector(value: object, n: int) -> bool:
@@ -142,74 +137,6 @@ class CheckBuffers(NamedTuple):
     guess: np.ndarray
     x_levels: FloatArray
     norms2: FloatArray
-
-
-class _Workspace:
-    """The DAQP model and the preallocated buffers of one level index."""
-
-    __slots__ = (
-        "aug",
-        "calm",
-        "cols",
-        "diagonal",
-        "eps",
-        "grad",
-        "gram",
-        "hess",
-        "key",
-        "model",
-        "proximal",
-        "rows",
-        "sense",
-        "widen",
-    )
-
-    def __init__(self) -> None:
-        self.key: tuple[int, int, int, int] | None = None
-        self.model: daqp.Model | None = None
-        self.widen = 1.0  # the holds of this level are widened to widen × δ
-        self.proximal = False  # the model is in DAQP's proximal mode
-        self.calm = 0  # solves in a row that succeeded with that widening or mode
-
-    def note_success(self) -> None:
-        """Count a solve that succeeded: after ``_CALM_SOLVES`` in a row with widened holds
-        or in the proximal mode, try thinner holds and the plain mode again."""
-        if self.widen > 1.0 or self.proximal:
-            self.calm += 1
-            if self.calm >= _CALM_SOLVES:
-                self.widen = max(1.0, self.widen / 10.0)
-                if self.proximal:
-                    self.proximal = False
-                    self.model = None
-                self.calm = 0
-
-    def allocate(
-        self, n: int, n_eq: int, n_ineq: int, n_held: int, n_stiff: int, regularization: float
-    ) -> None:
-        """Allocate the buffers for a level of these dimensions and fill their constant parts;
-        the DAQP model is set up afresh on the next solve."""
-        n_z = n + n_ineq
-        self.key = (n_eq, n_ineq, n_held, n_stiff)
-        self.model = None
-        self.widen = 1.0
-        self.proximal = False
-        self.calm = 0
-        # [√ε I, 0; A, -b; Â_stiff, -ĉ_stiff]: its Gram product is [H; f] in one matmul.
-        self.aug = np.zeros((n + n_eq + n_stiff, n + 1))
-        self.aug[:n, :n] = math.sqrt(regularization) * np.eye(n)
-        self.eps = regularization  # the Tikhonov weight in aug
-        # A view on the diagonal of the √ε I block (aug has n + 1 columns).
-        self.diagonal = self.aug.reshape(-1)[: n * (n + 2) : n + 2]
-        self.cols = self.aug[:, :n]
-        self.gram = np.empty((n + 1, n))
-        if n_ineq:
-            self.hess = np.zeros((n_z, n_z))
-            self.hess[n:, n:] = np.eye(n_ineq)
-            self.grad = np.zeros(n_z)
-            # Constraint rows: the held rows (no slack), then the level's own rows [C, I].
-            self.rows = np.zeros((n_held + n_ineq, n_z))
-            self.rows[n_held:, n:] = np.eye(n_ineq)
-        self.sense = np.zeros(n + n_held + n_ineq, dtype=np.intc)
 
 
 def _remember_active_set(state: np.ndarray, solution: LevelSolution, satisfied: bool,
@@ -235,7 +162,7 @@ def _report(level: Level, slack: Slack, status: LevelStatus, solution: LevelSolu
                        math.sqrt(slack.in2), solution.iterations, elapsed, solution.reason)
 
 
-class HierarchicalSolver:
+class HierarchicalSolver(LevelFallbacks):
     """Cascade of strict-priority QPs (paper Eq. 4) solved with persistent DAQP workspaces.
 
     Args:
@@ -297,7 +224,7 @@ class HierarchicalSolver:
         # accurate (a residual ~1e-6 where the plain mode leaves ~1e-9): a fallback only.
         self._proximal_settings = {**self._settings, "eps_prox": _EPS_PROX}
         self._strong_proximal_settings = {**self._settings, "eps_prox": _STRONG_EPS_PROX}
-        self._workspaces: list[_Workspace] = []
+        self._workspaces: list[Workspace] = []
         self._grow(4 * self.n)
         # The active sets of the last all-equality solve, per level (see _certify).
         self._guess = np.zeros((0, self.n), dtype=np.int8)
@@ -367,7 +294,7 @@ class HierarchicalSolver:
             if self._guess.shape[0] != len(levels):
                 self._guess = np.zeros((len(levels), n), dtype=np.int8)
         while len(self._workspaces) < 2 * len(levels):  # per level: as given, equilibrated
-            self._workspaces.append(_Workspace())
+            self._workspaces.append(Workspace())
 
         k = k_s = 0  # rows held so far, of which stiff (held rows that cannot move)
         x = None  # the current iterate; None stands for the origin clipped into the box
@@ -501,7 +428,7 @@ class HierarchicalSolver:
             widenable.append(slice(first, n + k))
         return k, k_s
 
-    def _level_qp(self, ws: _Workspace, level: Level, stores: tuple, x_prev: FloatArray | None,
+    def _level_qp(self, ws: Workspace, level: Level, stores: tuple, x_prev: FloatArray | None,
                   box: tuple[FloatArray, FloatArray], widenable: list[slice],
                   refine: bool = False) -> LevelSolution:
         """Solve one level's QP (module docstring) in the workspace ``ws``, the rows held so
@@ -550,7 +477,7 @@ class HierarchicalSolver:
             self._bl[n : n + k] = lower[n : n + k]
             self._bu[n : n + k] = upper[n : n + k]
 
-    def _level_cost(self, ws: _Workspace, level: Level, stores: tuple,
+    def _level_cost(self, ws: Workspace, level: Level, stores: tuple,
                     ) -> tuple[FloatArray, FloatArray]:
         """The level's Hessian and gradient: [H; f] = augᵀ aug[:, :n] with aug = [√ε I, 0;
         A, −b; Â_stiff, −ĉ_stiff], the last block the stiffness term over the held rows that
@@ -581,7 +508,7 @@ class HierarchicalSolver:
         ws.grad[:n] = gram[n]
         return ws.hess, ws.grad
 
-    def _level_constraints(self, ws: _Workspace, level: Level, stores: tuple,
+    def _level_constraints(self, ws: Workspace, level: Level, stores: tuple,
                            widenable: list[slice]) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The level's constraint rows and their bounds (after the box's simple bounds): the
         held rows, then the level's own rows [C, I]; the holds widened while the workspace
@@ -608,7 +535,7 @@ class HierarchicalSolver:
                 upper[rows] += extra
         return A, lower, upper
 
-    def _daqp(self, ws: _Workspace, H: FloatArray, f: FloatArray, A: FloatArray,
+    def _daqp(self, ws: Workspace, H: FloatArray, f: FloatArray, A: FloatArray,
               lower: FloatArray, upper: FloatArray,
               ) -> tuple[int, FloatArray | None, int, FloatArray | None]:
         """DAQP on the level in its workspace's model (set up afresh, or updated in place
@@ -627,7 +554,7 @@ class HierarchicalSolver:
         z, _, flag, info = model.solve()
         return flag, z, info["iterations"], info["lam"]
 
-    def _refined(self, ws: _Workspace, level: Level, accepted: Accepted, H: FloatArray,
+    def _refined(self, ws: Workspace, level: Level, accepted: Accepted, H: FloatArray,
                  f: FloatArray, held_rows: FloatArray, lower: FloatArray, upper: FloatArray,
                  stores: tuple, x_prev: FloatArray | None, box: tuple[FloatArray, FloatArray],
                  ) -> Accepted:
@@ -761,158 +688,6 @@ class HierarchicalSolver:
         each level reporting ``solve_time_s`` and no QP iterations."""
         return HqpResult.from_norms(self._x_levels[len(names) - 1].copy(), names,
                                     self._norms2.tolist(), self.slack_tolerance, solve_time_s)
-
-    def _recover(
-        self,
-        ws: _Workspace,
-        level: Level,
-        H: FloatArray,
-        f: FloatArray,
-        A: FloatArray,
-        bupper: FloatArray,
-        blower: FloatArray,
-        n_held: int,
-        widenable: list[slice],
-        x_prev: FloatArray | None,
-        box: tuple[FloatArray, FloatArray],
-        looser: bool,
-    ) -> tuple[Accepted, int] | None:
-        """Solve a level again after DAQP failed on it; return ``None`` if it fails again.
-        Without ``looser`` the attempts 1–3 below, with it 4–6 (the caller tries the exact
-        null-space solve between the two).
-
-        DAQP can declare a feasible level infeasible (or cycle) when it is degenerate, that
-        is when more constraints are active than the dimension of the space they span
-        (e.g. held rows that are linearly dependent on the bounds active at the previous
-        iterate: joints at their limits under a relaxed task), and more readily the thinner
-        the held bands; or when the warm start from the previous call misleads it. A level
-        can also be slightly infeasible: DAQP may leave a bound violated by ~1e-6 along a
-        direction of curvature ``ε``, and clipping its solution into the box moves it off
-        the thin bands that were centred on it. The attempts, each in a fresh workspace:
-
-        1. the same problem;
-        2. the held bands stretched to contain the previous iterate, which makes the level
-           feasible (a level above may lose what the clip took);
-        3. that in DAQP's proximal mode, which solves a sequence of better-conditioned
-           problems and copes with most degenerate levels, though less accurately;
-        4. the holds of relaxed levels widened to 10δ, 100δ, then 1000δ (in normalised row
-           units: such a level may lose that much more). The widening stays for the levels
-           below, which start from a point that satisfies only the wider bands;
-        5. the problem without the Tikhonov term, whose semidefinite Hessian DAQP 0.11
-           regularises itself by proximal iterations (the minimiser then ignores the
-           minimum-norm preference, but every hold stands);
-        6. the proximal mode with a strong regularisation, 1e-3.
-
-        A workspace that succeeds is kept for the next solves, with its mode and widening,
-        until ``_CALM_SOLVES`` solves in a row succeed: then the plain mode and a tenfold
-        thinner band are tried again (a degenerate configuration tends to last a while).
-        """
-        n = self.n
-        ws.model = None
-        delta = self.hold_tolerance
-        held = slice(n, n + n_held)
-        base_lo, base_hi = blower, bupper
-        if n_held and x_prev is not None:
-            values = A[:n_held, :n] @ x_prev
-            base_lo, base_hi = blower.copy(), bupper.copy()
-            np.minimum(base_lo[held], values - delta, out=base_lo[held])
-            np.maximum(base_hi[held], values + delta, out=base_hi[held])
-        semidefinite = H.copy()
-        semidefinite[range(n), range(n)] -= ws.eps  # the ε of this level
-        # (settings, Hessian, bounds, hold widening factor)
-        attempts: list[tuple[dict, FloatArray, tuple, float]] = [
-            (self._settings, H, (blower, bupper), ws.widen),
-            (self._settings, H, (base_lo, base_hi), ws.widen),
-            (self._proximal_settings, H, (base_lo, base_hi), ws.widen),
-        ]
-        if looser:
-            attempts = [
-                (self._settings, H, (base_lo, base_hi), wider)
-                for wider in _WIDENINGS
-                if wider > ws.widen and widenable
-            ]
-            attempts.append((self._settings, semidefinite, (base_lo, base_hi), ws.widen))
-            attempts.append((self._strong_proximal_settings, H, (base_lo, base_hi), ws.widen))
-        for settings, hessian, (lo, hi), factor in attempts:
-            if factor > ws.widen:
-                extra = (factor - ws.widen) * delta
-                lo, hi = lo.copy(), hi.copy()
-                for rows in widenable:
-                    lo[rows] -= extra
-                    hi[rows] += extra
-            model = daqp.Model()
-            model.settings = settings
-            if model.setup(hessian, f, A, hi, lo, ws.sense)[0] < 0:
-                continue
-            z, _, flag, info = model.solve()
-            if flag != DAQP_OPTIMAL:
-                continue
-            accepted = accept_solution(z[:n] if level._m_ineq else z, level, A[:n_held, :n],
-                                       lo, hi, box)
-            if accepted is None:
-                continue
-            if hessian is H:
-                # Keep the workspace (warm) for the next solves; a proximal one only until
-                # _CALM_SOLVES of them in a row succeed (a degenerate configuration tends
-                # to last, but the plain mode is the more accurate).
-                ws.model = model
-                if settings is self._proximal_settings:
-                    ws.proximal = True
-                    ws.calm = 0
-            if lo is not blower:
-                # x satisfies the stretched or widened holds only: keep them for the
-                # levels below (and the widening for this level in the next solves).
-                blower[held] = lo[held]
-                bupper[held] = hi[held]
-            if factor > ws.widen:
-                ws.widen = factor
-                ws.calm = 0
-            return accepted, info["iterations"]
-        return None
-
-    def _refine(self, model: daqp.Model, level: Level, eps: float, accepted: Accepted,
-                H: FloatArray, f: FloatArray, held_rows: FloatArray, lower: FloatArray,
-                upper: FloatArray, box: tuple[FloatArray, FloatArray]) -> Accepted:
-        """Remove the bias of a raised Tikhonov weight ``ε`` from a relaxed level's
-        solution by proximal steps: the level solved again with ``½ε‖x − x_j‖²`` in place
-        of ``½ε‖x‖²`` (only the linear term changes, ``f − ε x_j``, so DAQP starts from the
-        same active set). With rows of very different scales, ``ε`` (relative to the mean
-        curvature) outweighs the curvature of the small rows, and each step divides their
-        error by about ``1 + σ²/ε``. Stops when the slack no longer shrinks, after
-        ``_REFINEMENTS`` steps, or at the first step DAQP or the holds refuse."""
-        if leaves_no_slack(level, accepted.x, self.slack_tolerance):
-            return accepted
-        n = self.n
-        base = f.copy()
-        for _ in range(_REFINEMENTS):
-            f[:n] = base[:n] - eps * accepted.x
-            if model.update(f=f) < 0:
-                break
-            z, _, flag, _ = model.solve()
-            if flag != DAQP_OPTIMAL:
-                break
-            step = accept_solution(z[:n].copy(), level, held_rows, lower, upper, box)
-            if step is None or not step.slack.value < accepted.slack.value * (1.0 - 1e-9):
-                break
-            accepted = step
-        f[:] = base
-        return accepted
-
-    def _null_space_qp(self, level: Level, stores: tuple, lower: FloatArray,
-                       upper: FloatArray, x_prev: FloatArray | None,
-                       box: tuple[FloatArray, FloatArray]) -> tuple[Accepted, int] | None:
-        """The exact fallback (:mod:`vendemmia.hqp.null_space`): the level solved with the
-        held rows that cannot move eliminated, from the previous iterate; ``(x, 0)`` if its
-        solution keeps every hold, else None (also when quadprog is not installed)."""
-        n = self.n
-        held, stiff, _, k, k_s = stores
-        x0 = np.minimum(np.maximum(0.0, box[0]), box[1]) if x_prev is None else x_prev
-        x, _ = solve_in_null_space(level, stiff[:k_s], held[:k], lower[n : n + k],
-                                   upper[n : n + k], x0, box[0], box[1])
-        if x is None:
-            return None
-        accepted = accept_solution(x, level, held[:k], lower, upper, box)
-        return None if accepted is None else (accepted, 0)
 
     def _box(self, field: str, value: ArrayLike) -> FloatArray:
         box = real_array(field, value)  # real numbers only: no booleans, no complex
