@@ -21,12 +21,15 @@ class ArmMode(Enum):
     """The operator leads: a free mass–damper, K_P = 0, v_d = a_d = 0 (Eq. 25–26)."""
 
 
+#: Where each field starts in :attr:`EndEffectorTarget.packed` (compiled code reads it by
+#: these names): p_d (3), R_d row-major (9), v_d (6), a_d (6).
+PACKED_POSITION, PACKED_ROTATION, PACKED_TWIST, PACKED_ACCELERATION = 0, 3, 12, 18
 #: Length of :attr:`EndEffectorTarget.packed`.
 TARGET_SIZE = 24
-_POSITION = slice(0, 3)
-_ROTATION = slice(3, 12)
-_TWIST = slice(12, 18)
-_ACCELERATION = slice(18, 24)
+_POSITION = slice(PACKED_POSITION, PACKED_POSITION + 3)
+_ROTATION = slice(PACKED_ROTATION, PACKED_ROTATION + 9)
+_TWIST = slice(PACKED_TWIST, PACKED_TWIST + 6)
+_ACCELERATION = slice(PACKED_ACCELERATION, PACKED_ACCELERATION + 6)
 
 
 def _zero3() -> FloatArray:
@@ -112,7 +115,7 @@ class EndEffectorTarget:
         packed = np.empty(TARGET_SIZE)
         packed[_POSITION] = v[0:3]
         packed[_ROTATION] = quat_to_matrix(v[3:7]).ravel()
-        packed[12:] = v[7:19]  # twist and acceleration, in the packed layout's order
+        packed[PACKED_TWIST:] = v[7:19]  # twist and acceleration, in the packed layout's order
         packed.flags.writeable = False
         target = object.__new__(cls)
         fields = {"position": v[0:3], "orientation": v[3:7], "linear_velocity": v[7:10],

@@ -29,7 +29,13 @@ from vendemmia.errors import InputError
 from vendemmia.geometry import rotation_error_into, rotation_log
 from vendemmia.robot.kinematics import Pose
 from vendemmia.tasks.rows import EqualityRows
-from vendemmia.types import EndEffectorTarget
+from vendemmia.types import (
+    PACKED_ACCELERATION,
+    PACKED_POSITION,
+    PACKED_ROTATION,
+    PACKED_TWIST,
+    EndEffectorTarget,
+)
 from vendemmia.validation import FloatArray, as_bounded_vector, as_positive, as_vector
 
 
@@ -109,17 +115,17 @@ def admittance_target_into(
         previous_twist: v_p (m/s, rad/s); wrench: h (N, N·m), world frame.
         mass, inertia_rate, damping, stiffness: K_M, K_M/Ts, K_D, K_P (diagonals, 6 each).
     """
-    error = np.empty(6)
+    error = np.empty(6)  # x̃ = x_d ⊖ x (Eq. 16)
     for i in range(3):
-        error[i] = target[i] - position[i]
-    rotation_error_into(target[3:12], rotation, error[3:])
+        error[i] = target[PACKED_POSITION + i] - position[i]
+    rotation_error_into(target[PACKED_ROTATION : PACKED_ROTATION + 9], rotation, error[3:])
     for i in range(6):
         out[i] = (
-            mass[i] * target[18 + i]
-            + inertia_rate[i] * previous_twist[i]
-            + damping[i] * target[12 + i]
-            + stiffness[i] * error[i]
-            - wrench[i]
+            mass[i] * target[PACKED_ACCELERATION + i]  # K_M a_d
+            + inertia_rate[i] * previous_twist[i]  # (K_M/Ts) v_p
+            + damping[i] * target[PACKED_TWIST + i]  # K_D v_d
+            + stiffness[i] * error[i]  # K_P x̃
+            - wrench[i]  # − h
         )
 
 

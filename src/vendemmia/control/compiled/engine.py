@@ -84,17 +84,10 @@ class CompiledEngine(HoldsAddresses):
         self._targets = np.zeros((arms, TARGET_SIZE))
         self._previous_twists = np.zeros((arms, 6))  # of the previous command
         self._measured_twists = np.zeros((arms, 6))  # J q̇ of a measured q̇
-        # The results, one block (copied out at once): q̇ (n), the TCP twists (arms × 6),
-        # the TCP poses (arms × 12), the largest CBF relaxation.
-        ends = np.cumsum([n, 6 * arms, 12 * arms, 1]).tolist()
-        self._results = np.zeros(ends[-1])
-        self._result_parts = (slice(0, ends[0]), slice(ends[0], ends[1]),
-                              slice(ends[1], ends[2]))
-        results = {
-            "qdot_command": self._results[: ends[0]],
-            "twists": self._results[ends[0] : ends[1]].reshape(arms, 6),
-            "poses": self._results[ends[1] : ends[2]].reshape(arms, 12),
-            "relaxation": self._results[ends[2] :],
+        # The results of a tick the check settles, written by the compiled call.
+        self._results = {
+            "qdot_command": np.zeros(n), "twists": np.zeros((arms, 6)),
+            "poses": np.zeros((arms, 12)), "relaxation": np.zeros(1),
         }
         self._work = {
             "jacobian": np.zeros((6 * arms, n)), "q_rows": np.zeros((2 + n, n)),
@@ -102,7 +95,7 @@ class CompiledEngine(HoldsAddresses):
             "box": np.zeros((5, n)), "offsets": np.array([0, 6 * arms, 6 * arms], dtype=np.int64),
         }
         self._buffers = {
-            **constants, **self._work, **results,
+            **constants, **self._work, **self._results,
             "q": self._q, "qdot": self._qdot, "wrenches": self._wrenches,
             "gaze_target": self._gaze, "hand_guided": self._hand_guided,
             "targets": self._targets,
@@ -183,19 +176,17 @@ class CompiledEngine(HoldsAddresses):
         if m < 0:
             return TickResult(np.zeros(self._n), np.zeros((0, 12)), np.zeros((self._arms, 6)),
                               0.0, None, BAD_READING_FIELDS[m])
-        results = self._results.copy()  # q̇, twists, poses, relaxation: views of one copy
-        command_part, twists_part, poses_part = self._result_parts
-        poses = results[poses_part].reshape(self._arms, 12)
+        results = self._results
         check = self._check
         if check.settled(int(cells[self._certified_slot])):
             result = check.certified_result(elapsed)
-            command = results[command_part]
-            twists = results[twists_part].reshape(self._arms, 6)
+            command, twists = results["qdot_command"].copy(), results["twists"].copy()
         else:
             result = self._cascade(m)
             command, twists = self._command(result)
         self._previous_twists[...] = twists
-        return TickResult(command, poses, twists, results.item(-1), result)
+        return TickResult(command, results["poses"].copy(), twists,
+                          results["relaxation"].item(0), result)
 
     def _cascade(self, m: int) -> HqpResult:
         """The DAQP cascade on the assembled hierarchy of ``m`` rows."""

@@ -4,9 +4,9 @@
 From it come
 
 * the table (:class:`TickTable`): the buffers' addresses and shapes in one int64 array, so
-  that a call hands compiled code one argument instead of forty (Numba checks the type of
-  every argument of every call, ≈ 0.2 µs an array: 8 µs a tick for these — measured with
-  ``vendemmia bench control`` against a version passing the arrays, see docs/performance.md);
+  that a call hands compiled code one argument instead of forty: Numba checks the type of
+  every argument of every call, 3.7 µs for 38 arrays against 0.3 µs for the table (measured
+  by calling a compiled function both ways; see docs/performance.md);
 * the unpacking inside compiled code: ``buffer(table, "q")`` is resolved when the kernel is
   compiled to the array of the buffer called ``q`` (its entry, dtype and dimensions looked up
   in :data:`BUFFERS`); an unknown name fails the compilation with that name;
