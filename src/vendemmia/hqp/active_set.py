@@ -36,6 +36,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from vendemmia.hqp.cholesky import FAST, backward, cholesky, cholesky_dropping, forward
 from vendemmia.validation import FloatArray
 
 __all__ = [
@@ -56,21 +57,8 @@ AT_UPPER = 1
 #: Tikhonov weight relative to a level's mean curvature ‖A‖²_F / n, at least (below that, ε
 #: would drown in the rounding of AᵀA).
 MIN_RELATIVE_EPS = 3e-11
-# A Cholesky pivot below this fraction of the largest one means a system too ill-conditioned
-# to certify (condition number beyond ~1e12): leave that level to DAQP.
-_PIVOT_RATIO = 1e-6
 #: Bounds at or beyond ±1e30 are absent (DAQP's convention).
 DAQP_INF = 1e30
-# Reassociation lets the compiler vectorise the small dot products; no-NaN/no-Inf
-# assumptions are left out, since the checks below rely on NaN comparing False.
-_FAST = {"reassoc", "contract", "nsz"}
-# A held row whose Schur pivot keeps less than this fraction of its squared norm depends on
-# the rows before it. (Any held row may drift by at most the hold tolerance δ times its norm,
-# times the size of x, at least 1: the DAQP cascade's band.)
-_DEPENDENT = 1e-10
-# Below this fraction a held row counts as nearly dependent: its multiplier is unreliable,
-# so a level whose check hinges on one's sign is left to DAQP.
-_NEARLY_DEPENDENT = 1e-8
 # Outcomes of one level's check, and how many corrected guesses a level may try.
 _OK = 0
 _CORRECTED = 1
@@ -81,90 +69,7 @@ _PRIMAL_TOL = 1e-12
 _DUAL_TOL = 1e-11
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _pivot(a: np.ndarray, j: int) -> float:
-    """What is left of ``a[j, j]`` once the columns before ``j`` are eliminated."""
-    d = a[j, j]
-    for k in range(j):
-        d -= a[j, k] * a[j, k]
-    return d
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _eliminate(a: np.ndarray, j: int, size: int, pivot: float) -> None:
-    """Write column ``j`` of L below the diagonal, given its (positive) pivot."""
-    d = np.sqrt(pivot)
-    a[j, j] = d
-    for i in range(j + 1, size):
-        s = a[i, j]
-        for k in range(j):
-            s -= a[i, k] * a[j, k]
-        a[i, j] = s / d
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _cholesky(a: np.ndarray, size: int) -> bool:
-    """Overwrite the lower triangle of ``a[:size, :size]`` with L, a = L Lᵀ; False when a pivot
-    is not safely positive (relative to the largest)."""
-    largest = 0.0
-    for i in range(size):
-        largest = max(largest, a[i, i])
-    if not largest > 0.0:
-        return False
-    floor = (_PIVOT_RATIO * np.sqrt(largest)) ** 2
-    for j in range(size):
-        d = _pivot(a, j)
-        if not d > floor:
-            return False
-        _eliminate(a, j, size, d)
-    return True
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
-    """Cholesky factor of a positive semidefinite ``a[:size, :size]`` (lower triangle, in
-    place) that drops the rows linearly dependent on the ones before: such a row gets a unit
-    pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped or
-    nearly dependent (kept, but their multipliers are then unreliable)."""
-    nearly = 0
-    for j in range(size):
-        original = a[j, j]
-        d = _pivot(a, j)
-        dropped[j] = not d > _DEPENDENT * original
-        if not d > _NEARLY_DEPENDENT * original:
-            nearly += 1
-        if dropped[j]:
-            for k in range(j):
-                a[j, k] = 0.0
-            a[j, j] = 1.0
-            for i in range(j + 1, size):
-                a[i, j] = 0.0
-            continue
-        _eliminate(a, j, size, d)
-    return nearly
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _forward(L: np.ndarray, size: int, v: np.ndarray) -> None:
-    """v ← L⁻¹ v in place."""
-    for i in range(size):
-        s = v[i]
-        for k in range(i):
-            s -= L[i, k] * v[k]
-        v[i] = s / L[i, i]
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
-    """v ← L⁻ᵀ v in place."""
-    for i in range(size - 1, -1, -1):
-        s = v[i]
-        for k in range(i + 1, size):
-            s -= L[k, i] * v[k]
-        v[i] = s / L[i, i]
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _level(level: int, problem: tuple, tolerances: tuple, state: tuple,
            scratch: tuple) -> int:
     """Solve one level under ``guess[level]`` and check its KKT conditions: _OK (solution in
@@ -190,7 +95,7 @@ def _level(level: int, problem: tuple, tolerances: tuple, state: tuple,
     return _dual_feasible(level, eps, degenerate > 0, problem, state, scratch)
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _fix_guessed(level: int, problem: tuple, state: tuple, scratch: tuple) -> int:
     """Set the variables guessed at a bound to it (x, free variables 0) and list the free
     ones; return how many are free, −1 when a guessed bound is not finite."""
@@ -213,7 +118,7 @@ def _fix_guessed(level: int, problem: tuple, state: tuple, scratch: tuple) -> in
     return nf
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _normal_equations(level: int, nf: int, problem: tuple, tolerances: tuple, state: tuple,
                       scratch: tuple) -> float:
     """Write M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
@@ -278,7 +183,7 @@ def _normal_equations(level: int, nf: int, problem: tuple, tolerances: tuple, st
     return eps
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple) -> int:
     """Solve the KKT system of the level on the free variables (range-space method): x_F
     into ``g``, the held rows' multipliers into ``lam``. Return −1 when M is not safely
@@ -288,9 +193,9 @@ def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple
     free, M, g, Y, S, lam, dropped, held = (scratch[0], scratch[3], scratch[4], scratch[6],
                                             scratch[7], scratch[8], scratch[10], scratch[11])
     p = offsets[level]
-    if not _cholesky(M, nf):
+    if not cholesky(M, nf):
         return -1
-    _forward(M, nf, g)  # g ← u = L⁻¹ g
+    forward(M, nf, g)  # g ← u = L⁻¹ g
     degenerate = 0
     if p > 0:
         # Y = L⁻¹ E_Fᵀ (row r of Y is L⁻¹ times held row r on the free variables), the
@@ -301,7 +206,7 @@ def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple
             row = Y[r]
             for a in range(nf):
                 row[a] = rows[r, free[a]]
-            _forward(M, nf, row)
+            forward(M, nf, row)
             for a in range(nf):
                 s -= row[a] * g[a]
             lam[r] = -s
@@ -313,22 +218,22 @@ def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple
                 S[r, c] = t
         # A held row that depends on the others (held rows of a relaxed level, or rows that
         # only move joints fixed at their bounds) is dropped; it is checked at the end.
-        degenerate = _cholesky_dropping(S, p, dropped)
+        degenerate = cholesky_dropping(S, p, dropped)
         for r in range(p):
             if dropped[r]:
                 lam[r] = 0.0
-        _forward(S, p, lam)
-        _backward(S, p, lam)
+        forward(S, p, lam)
+        backward(S, p, lam)
         for r in range(p):  # u − Y λ
             row = Y[r]
             value = lam[r]
             for a in range(nf):
                 g[a] -= row[a] * value
-    _backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
+    backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
     return degenerate
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _primal_feasible(level: int, nf: int, problem: tuple, state: tuple,
                      scratch: tuple) -> int:
     """Copy the free variables' solution into x, clipped into the bounds; a free variable
@@ -359,7 +264,7 @@ def _primal_feasible(level: int, nf: int, problem: tuple, state: tuple,
     return _CORRECTED if corrected else _OK
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _holds_kept(level: int, problem: tuple, tolerances: tuple, state: tuple,
                 scratch: tuple) -> bool:
     """Whether every held row holds to the cascade's band at x: the dropped ones
@@ -386,7 +291,7 @@ def _holds_kept(level: int, problem: tuple, tolerances: tuple, state: tuple,
     return True
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def _dual_feasible(level: int, eps: float, degenerate: bool, problem: tuple, state: tuple,
                    scratch: tuple) -> int:
     """Dual feasibility of the fixed variables at x: r_j = (Aᵀ(A x − b))_j + ε x_j +
@@ -439,7 +344,7 @@ def _dual_feasible(level: int, eps: float, degenerate: bool, problem: tuple, sta
     return _OK
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def certify_equality_cascade(
     rows: np.ndarray,
     targets: np.ndarray,

@@ -179,28 +179,14 @@ def assemble_hierarchy(
 
     # Redundancy: the weighted gaze (2 rows), then the posture (identity rows).
     m = 6 * arms
-    m_q = 0
-    targets_q = np.empty(n)
-    posture_target_into(q, nominal, bounded, scalars[0], targets_q)
-    if use_gaze:
-        head_angular = np.empty((3, n))
-        for i in range(3):
-            for j in range(n):
-                head_angular[i, j] = jacobians[6 * arms + 3 + i, dof_index[j]]
-        gaze_rows_into(
-            head_angular, site_xpos[head_site], site_xmat[head_site].reshape(3, 3),
-            gaze_target, scalars[1], scalars[2], q_rows[:2], row_targets[m : m + 2],
-        )
-        m_q = 2
-    # With the gaze, the head's joints are left to it (posture_rows); without, every joint.
-    for a in range(posture_rows.shape[0] if use_gaze else n):
-        j = posture_rows[a] if use_gaze else a
-        q_rows[m_q, :] = 0.0
-        q_rows[m_q, j] = 1.0
-        row_targets[m + m_q] = targets_q[j]
-        m_q += 1
-    _to_u(q_rows[:m_q], base, kept, yaw, rows[m : m + m_q])
-    m += m_q
+    head_site_jacobian = jacobians[6 * arms : 6 * arms + 6] if use_gaze else jacobians[:0]
+    m += _redundancy_into(
+        q=q, gaze_target=gaze_target, head_jacobian=head_site_jacobian, dof_index=dof_index,
+        head_position=site_xpos[head_site], head_rotation=site_xmat[head_site].reshape(3, 3),
+        nominal=nominal, bounded=bounded, posture_rows=posture_rows, scalars=scalars,
+        base=base, kept=kept, yaw=yaw, q_rows=q_rows, rows=rows[m:],
+        row_targets=row_targets[m:],
+    )
 
     # The box on q̇, then on u.
     cbf_box_into(q, limits[0], limits[1], limits[2], limits[3], limits[4], box[2], box[3],
@@ -212,13 +198,53 @@ def assemble_hierarchy(
         reduce_box_into(box[2], box[3], kept, base[0], base[1], base[3], yaw, box[0], box[1])
     relaxation[0] = box[4].max()
 
-    n_u = rows.shape[1]
-    for r in range(m):
-        if not np.isfinite(row_targets[r]):
-            return -1
-        for j in range(n_u):
-            if not np.isfinite(rows[r, j]):
-                return -1
+    if not (_finite(rows[:m]) and _finite(row_targets[:m])):
+        return -1
+    return m
+
+
+@nb.njit(cache=True, nogil=True)
+def _finite(array: FloatArray) -> bool:
+    """Every entry finite."""
+    for value in array.flat:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def _redundancy_into(
+    q: FloatArray, gaze_target: FloatArray, head_jacobian: FloatArray, dof_index: np.ndarray,
+    head_position: FloatArray, head_rotation: FloatArray, nominal: FloatArray,
+    bounded: np.ndarray, posture_rows: np.ndarray, scalars: FloatArray, base: np.ndarray,
+    kept: np.ndarray, yaw: float, q_rows: FloatArray, rows: FloatArray,
+    row_targets: FloatArray,
+) -> int:
+    """Write the redundancy level's rows on u and their targets from the top of ``rows`` and
+    ``row_targets``: the gaze's two rows, weighted (when ``gaze_target`` has 3 entries; the
+    head camera's site Jacobian ``head_jacobian`` over all dofs, its pose), then the
+    posture's identity rows — with the gaze, those of ``posture_rows`` only (the head's joints
+    are left to it). Returns the number of rows; ``q_rows`` is scratch."""
+    n = q.shape[0]
+    m = 0
+    posture_targets = np.empty(n)
+    posture_target_into(q, nominal, bounded, scalars[0], posture_targets)
+    use_gaze = gaze_target.shape[0] == 3
+    if use_gaze:
+        angular = np.empty((3, n))
+        for i in range(3):
+            for j in range(n):
+                angular[i, j] = head_jacobian[3 + i, dof_index[j]]
+        gaze_rows_into(angular, head_position, head_rotation, gaze_target, scalars[1],
+                       scalars[2], q_rows[:2], row_targets[:2])
+        m = 2
+    for a in range(posture_rows.shape[0] if use_gaze else n):
+        j = posture_rows[a] if use_gaze else a
+        q_rows[m, :] = 0.0
+        q_rows[m, j] = 1.0
+        row_targets[m] = posture_targets[j]
+        m += 1
+    _to_u(q_rows[:m], base, kept, yaw, rows[:m])
     return m
 
 
