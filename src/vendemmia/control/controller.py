@@ -388,11 +388,11 @@ class SharedController:
         if result.bad_field:
             return self._bad_reading(result.bad_field, strict, modes)
         assert result.hqp is not None
-        failed = ", ".join(result.hqp.failed_levels)
+        failed = result.hqp.failed_levels
         return ControlOutput(  # qdot, status, reason, modes, poses, twists, relaxation, hqp
             result.qdot,
             ControlStatus.DEGRADED if failed else ControlStatus.OK,
-            f"solver failed at level(s) {failed}" if failed else "",
+            f"solver failed at level(s) {', '.join(failed)}" if failed else "",
             self._modes.copy(),
             result.tcp_pose_array,
             result.tcp_twists,
