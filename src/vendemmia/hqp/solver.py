@@ -63,6 +63,15 @@ the level is held, and its report says ``SOLVER_FAILED`` and why. The returned `
 always finite and in the box: every level's solution is clipped into it (DAQP honours
 bounds to its tolerance in its own scaling only, which is loose in ``x`` along directions of
 curvature ``ε``).
+
+This module is the cascade itself (≈ 700 lines with this docstring): the loop over the
+levels, one level's QP (its cost, constraints and DAQP call), the holds it leaves for the
+levels below and the path of the active-set check. They share the solver's store of held
+rows and bound vectors, whose invariant (the bounds of every level a prefix of the vectors,
+its held rows a prefix of the store: views, not copies) is kept in one place. A level's
+workspace (:mod:`~vendemmia.hqp.workspace`), the fallbacks after a refused answer
+(:mod:`~vendemmia.hqp.fallbacks`) and a level's values (:mod:`~vendemmia.hqp.level_values`)
+live in their own modules.
 """
 
 from __future__ import annotations

@@ -203,7 +203,7 @@ def assemble_hierarchy(
     return m
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")  # (see hqp.active_set)
 def _finite(array: FloatArray) -> bool:
     """Every entry finite."""
     for value in array.flat:
@@ -212,7 +212,7 @@ def _finite(array: FloatArray) -> bool:
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")  # (see hqp.active_set)
 def _redundancy_into(
     q: FloatArray, gaze_target: FloatArray, head_jacobian: FloatArray, dof_index: np.ndarray,
     head_position: FloatArray, head_rotation: FloatArray, nominal: FloatArray,
