@@ -118,7 +118,7 @@ def _compiled_engine(tasks: TickTasks, solver: HierarchicalSolver) -> TickEngine
         engine_class = _load_compiled_engine()
     except ConfigurationError as error:
         warnings.warn(f"the compiled control engine cannot run here ({error}); the reference "
-                      "engine runs instead (about 6× slower)", RuntimeWarning, stacklevel=3)
+                      "engine runs instead (4–7× slower)", RuntimeWarning, stacklevel=3)
         return None
     return engine_class(tasks, solver)  # type: ignore[no-any-return]
 

@@ -9,7 +9,7 @@ implement it:
   classes' own rows and :class:`~vendemmia.hqp.HierarchicalSolver` — the code to read next
   to the paper;
 * :class:`~vendemmia.control.compiled.CompiledEngine`: the same tick in one compiled call
-  (Numba, MuJoCo's kinematics called from it), ≈ 10× faster; the default.
+  (Numba, MuJoCo's kinematics called from it), 4–7× faster; the default.
 
 Both are built from one :class:`~vendemmia.control.hierarchy.TickTasks` and give the same
 command to within 1e-9 (``tests/test_control_engines.py``). The controller

@@ -1,7 +1,7 @@
 """The compiled tick engine: the reference engine's tick in one compiled call.
 
 :class:`CompiledEngine` computes what :class:`~vendemmia.control.reference.ReferenceEngine`
-computes (``tests/test_control_engines.py`` holds them within 1e-9) at ≈ 1/10 of its cost:
+computes (``tests/test_control_engines.py`` holds them within 1e-9) at 1/4–1/7 of its cost:
 MuJoCo's kinematics, the rows of every task (the same compiled task functions the task
 classes call), the box and the solver's exact active-set check run in one compiled call
 (:func:`~vendemmia.control.compiled.assembly.run_tick`) on buffers allocated once, addressed
