@@ -36,6 +36,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from vendemmia.hqp.cholesky import FAST, backward, cholesky, cholesky_dropping, forward
 from vendemmia.validation import FloatArray
 
 __all__ = [
@@ -56,21 +57,11 @@ AT_UPPER = 1
 #: Tikhonov weight relative to a level's mean curvature ‖A‖²_F / n, at least (below that, ε
 #: would drown in the rounding of AᵀA).
 MIN_RELATIVE_EPS = 3e-11
-# A Cholesky pivot below this fraction of the largest one means a system too ill-conditioned
-# to certify (condition number beyond ~1e12): leave that level to DAQP.
-_PIVOT_RATIO = 1e-6
 #: Bounds at or beyond ±1e30 are absent (DAQP's convention).
 DAQP_INF = 1e30
-# Reassociation lets the compiler vectorise the small dot products; no-NaN/no-Inf
-# assumptions are left out, since the checks below rely on NaN comparing False.
-_FAST = {"reassoc", "contract", "nsz"}
-# A held row whose Schur pivot keeps less than this fraction of its squared norm depends on
-# the rows before it. (Any held row may drift by at most the hold tolerance δ times its norm,
-# times the size of x, at least 1: the DAQP cascade's band.)
-_DEPENDENT = 1e-10
-# Below this fraction a held row counts as nearly dependent: its multiplier is unreliable,
-# so a level whose check hinges on one's sign is left to DAQP.
-_NEARLY_DEPENDENT = 1e-8
+# The steps of a level's check are inlined into it (``inline="always"``): called, each would
+# pass its tuples of arrays by value and count their references, which made the check 70 %
+# slower (measured on the control benchmark's hierarchies, 18 µs → 32 µs a check).
 # Outcomes of one level's check, and how many corrected guesses a level may try.
 _OK = 0
 _CORRECTED = 1
@@ -81,139 +72,71 @@ _PRIMAL_TOL = 1e-12
 _DUAL_TOL = 1e-11
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _pivot(a: np.ndarray, j: int) -> float:
-    """What is left of ``a[j, j]`` once the columns before ``j`` are eliminated."""
-    d = a[j, j]
-    for k in range(j):
-        d -= a[j, k] * a[j, k]
-    return d
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _eliminate(a: np.ndarray, j: int, size: int, pivot: float) -> None:
-    """Write column ``j`` of L below the diagonal, given its (positive) pivot."""
-    d = np.sqrt(pivot)
-    a[j, j] = d
-    for i in range(j + 1, size):
-        s = a[i, j]
-        for k in range(j):
-            s -= a[i, k] * a[j, k]
-        a[i, j] = s / d
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _cholesky(a: np.ndarray, size: int) -> bool:
-    """Overwrite the lower triangle of ``a[:size, :size]`` with L, a = L Lᵀ; False when a pivot
-    is not safely positive (relative to the largest)."""
-    largest = 0.0
-    for i in range(size):
-        largest = max(largest, a[i, i])
-    if not largest > 0.0:
-        return False
-    floor = (_PIVOT_RATIO * np.sqrt(largest)) ** 2
-    for j in range(size):
-        d = _pivot(a, j)
-        if not d > floor:
-            return False
-        _eliminate(a, j, size, d)
-    return True
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _cholesky_dropping(a: np.ndarray, size: int, dropped: np.ndarray) -> int:
-    """Cholesky factor of a positive semidefinite ``a[:size, :size]`` (lower triangle, in
-    place) that drops the rows linearly dependent on the ones before: such a row gets a unit
-    pivot and no coupling, and ``dropped[j]`` is set. Returns the number of rows dropped or
-    nearly dependent (kept, but their multipliers are then unreliable)."""
-    nearly = 0
-    for j in range(size):
-        original = a[j, j]
-        d = _pivot(a, j)
-        dropped[j] = not d > _DEPENDENT * original
-        if not d > _NEARLY_DEPENDENT * original:
-            nearly += 1
-        if dropped[j]:
-            for k in range(j):
-                a[j, k] = 0.0
-            a[j, j] = 1.0
-            for i in range(j + 1, size):
-                a[i, j] = 0.0
-            continue
-        _eliminate(a, j, size, d)
-    return nearly
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _forward(L: np.ndarray, size: int, v: np.ndarray) -> None:
-    """v ← L⁻¹ v in place."""
-    for i in range(size):
-        s = v[i]
-        for k in range(i):
-            s -= L[i, k] * v[k]
-        v[i] = s / L[i, i]
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _backward(L: np.ndarray, size: int, v: np.ndarray) -> None:
-    """v ← L⁻ᵀ v in place."""
-    for i in range(size - 1, -1, -1):
-        s = v[i]
-        for k in range(i + 1, size):
-            s -= L[k, i] * v[k]
-        v[i] = s / L[i, i]
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _level(
-    level: int,
-    rows: np.ndarray,
-    targets: np.ndarray,
-    offsets: np.ndarray,
-    regularization: float,
-    hold_tolerance: float,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    guess: np.ndarray,
-    x_levels: np.ndarray,
-    norms2: np.ndarray,
-    free: np.ndarray,
-    nonzero: np.ndarray,
-    x: np.ndarray,
-    M: np.ndarray,
-    g: np.ndarray,
-    AF: np.ndarray,
-    Y: np.ndarray,
-    S: np.ndarray,
-    lam: np.ndarray,
-    residual: np.ndarray,
-    dropped: np.ndarray,
-    held: np.ndarray,
-) -> int:
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _level(level: int, problem: tuple, tolerances: tuple, state: tuple,
+           scratch: tuple) -> int:
     """Solve one level under ``guess[level]`` and check its KKT conditions: _OK (solution in
     ``x_levels[level]``), _CORRECTED (the guess was wrong and is corrected: a violated free
     variable fixed at its bound, a fixed one with a wrong-sign multiplier freed) or _GIVE_UP
-    (a singular or badly conditioned system). The other arrays are scratch."""
-    n = rows.shape[1]
-    start = offsets[level]
-    stop = offsets[level + 1]
-    rows_i = stop - start
-    p = start  # rows held from the levels above
-    degenerate = False
-    # Fixed variables at their guessed bounds; the others are free.
+    (a singular or badly conditioned system).
+
+    ``problem`` is (rows, targets, offsets, lower, upper), ``tolerances`` (ε, δ), ``state``
+    (guess, x_levels, norms2) as in :func:`certify_equality_cascade`; ``scratch`` the work
+    arrays (see there)."""
+    nf = _fix_guessed(level, problem, state, scratch)
+    if nf < 0:
+        return _GIVE_UP
+    eps = _normal_equations(level, nf, problem, tolerances, state, scratch)
+    degenerate = _solve_kkt(level, nf, problem, state, scratch)
+    if degenerate < 0:
+        return _GIVE_UP
+    outcome = _primal_feasible(level, nf, problem, state, scratch)
+    if outcome != _OK:
+        return outcome
+    if not _holds_kept(level, problem, tolerances, state, scratch):
+        return _GIVE_UP
+    return _dual_feasible(level, eps, degenerate > 0, problem, state, scratch)
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _fix_guessed(level: int, problem: tuple, state: tuple, scratch: tuple) -> int:
+    """Set the variables guessed at a bound to it (x, free variables 0) and list the free
+    ones; return how many are free, −1 when a guessed bound is not finite."""
+    rows, _, _, lower, upper = problem
+    guess = state[0]
+    free, x = scratch[0], scratch[2]
     nf = 0
-    for j in range(n):
-        state = guess[level, j]
-        if state == AT_UPPER:
+    for j in range(rows.shape[1]):
+        value = guess[level, j]
+        if value == AT_UPPER:
             x[j] = upper[j]
-        elif state == AT_LOWER:
+        elif value == AT_LOWER:
             x[j] = lower[j]
         else:
             free[nf] = j
             nf += 1
             x[j] = 0.0
-        if state != FREE and not np.isfinite(x[j]):
-            return _GIVE_UP
+        if value != FREE and not np.isfinite(x[j]):
+            return -1
+    return nf
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _normal_equations(level: int, nf: int, problem: tuple, tolerances: tuple, state: tuple,
+                      scratch: tuple) -> float:
+    """Write M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
+    stiffness of the held rows Ê_Fᵀ Ê_F (normalised rows) and Ê_Fᵀ ê': constant on the
+    feasible set, it leaves the solution alone but gives every held direction unit
+    curvature, without which S = E M⁻¹ Eᵀ would mix curvatures ε and 1 (as in the DAQP
+    cascade, see vendemmia.hqp.solver). Return the level's ε."""
+    rows, targets, offsets, _, _ = problem
+    x_levels = state[1]
+    free, nonzero, x, M, g, AF = scratch[:6]
+    residual, held = scratch[9], scratch[11]
+    n = rows.shape[1]
+    start = offsets[level]
+    rows_i = offsets[level + 1] - start
+    p = start  # rows held from the levels above
     # Gather A_F and the residual b − A_fixed x_fixed (x holds 0 on the free entries).
     frobenius2 = 0.0
     for r in range(rows_i):
@@ -225,12 +148,7 @@ def _level(
         residual[r] = s
         for a in range(nf):
             AF[r, a] = rows[start + r, free[a]]
-    eps = max(regularization, MIN_RELATIVE_EPS * frobenius2 / n)
-    # M = A_Fᵀ A_F + ε I (lower triangle) and g = A_Fᵀ (b − A_fixed x_fixed), plus the
-    # stiffness of the held rows Ê_Fᵀ Ê_F (normalised rows) and Ê_Fᵀ ê': constant on the
-    # feasible set, it leaves the solution alone but gives every held direction unit
-    # curvature, without which S = E M⁻¹ Eᵀ would mix curvatures ε and 1 (as in the DAQP
-    # cascade, see vendemmia.hqp.solver).
+    eps = max(tolerances[0], MIN_RELATIVE_EPS * frobenius2 / n)
     for a in range(nf):
         g[a] = 0.0
         for b in range(a + 1):
@@ -265,9 +183,23 @@ def _level(
                 M[a, b] += value * AF[r, b]
     for a in range(nf):
         M[a, a] += eps
-    if not _cholesky(M, nf):
-        return _GIVE_UP
-    _forward(M, nf, g)  # g ← u = L⁻¹ g
+    return eps
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _solve_kkt(level: int, nf: int, problem: tuple, state: tuple, scratch: tuple) -> int:
+    """Solve the KKT system of the level on the free variables (range-space method): x_F
+    into ``g``, the held rows' multipliers into ``lam``. Return −1 when M is not safely
+    positive definite, else the number of held rows dropped or nearly dependent (their
+    multipliers are then unreliable)."""
+    rows, _, offsets, _, _ = problem
+    free, M, g, Y, S, lam, dropped, held = (scratch[0], scratch[3], scratch[4], scratch[6],
+                                            scratch[7], scratch[8], scratch[10], scratch[11])
+    p = offsets[level]
+    if not cholesky(M, nf):
+        return -1
+    forward(M, nf, g)  # g ← u = L⁻¹ g
+    degenerate = 0
     if p > 0:
         # Y = L⁻¹ E_Fᵀ (row r of Y is L⁻¹ times held row r on the free variables), the
         # Schur complement S = Yᵀ Y, and λ = S⁻¹ (Yᵀ u − e') where e' = E x_prev −
@@ -277,7 +209,7 @@ def _level(
             row = Y[r]
             for a in range(nf):
                 row[a] = rows[r, free[a]]
-            _forward(M, nf, row)
+            forward(M, nf, row)
             for a in range(nf):
                 s -= row[a] * g[a]
             lam[r] = -s
@@ -289,20 +221,30 @@ def _level(
                 S[r, c] = t
         # A held row that depends on the others (held rows of a relaxed level, or rows that
         # only move joints fixed at their bounds) is dropped; it is checked at the end.
-        degenerate = _cholesky_dropping(S, p, dropped) > 0
+        degenerate = cholesky_dropping(S, p, dropped)
         for r in range(p):
             if dropped[r]:
                 lam[r] = 0.0
-        _forward(S, p, lam)
-        _backward(S, p, lam)
+        forward(S, p, lam)
+        backward(S, p, lam)
         for r in range(p):  # u − Y λ
             row = Y[r]
             value = lam[r]
             for a in range(nf):
                 g[a] -= row[a] * value
-    _backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
-    # Primal feasibility of the free variables; a violated one is fixed at the bound it
-    # crosses in the corrected guess.
+    backward(M, nf, g)  # x_F = L⁻ᵀ (u − Y λ)
+    return degenerate
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _primal_feasible(level: int, nf: int, problem: tuple, state: tuple,
+                     scratch: tuple) -> int:
+    """Copy the free variables' solution into x, clipped into the bounds; a free variable
+    beyond a bound (by more than the primal tolerance) is fixed at it in the guess:
+    _CORRECTED; a non-finite one: _GIVE_UP; else _OK."""
+    lower, upper = problem[3], problem[4]
+    guess = state[0]
+    free, x, g = scratch[0], scratch[2], scratch[4]
     corrected = False
     for a in range(nf):
         j = free[a]
@@ -322,24 +264,49 @@ def _level(
         if not np.isfinite(value):
             return _GIVE_UP
         x[j] = value
-    if corrected:
-        return _CORRECTED
-    if p > 0:
-        # Every held row must hold to the cascade's band: the dropped ones (consistent, not
-        # just dependent) and the others (whose Schur complement may be badly conditioned).
-        reach = 1.0
+    return _CORRECTED if corrected else _OK
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _holds_kept(level: int, problem: tuple, tolerances: tuple, state: tuple,
+                scratch: tuple) -> bool:
+    """Whether every held row holds to the cascade's band at x: the dropped ones
+    (consistent, not just dependent) and the others (whose Schur complement may be badly
+    conditioned)."""
+    rows, offsets = problem[0], problem[2]
+    x_levels = state[1]
+    x = scratch[2]
+    p = offsets[level]
+    if p == 0:
+        return True
+    n = rows.shape[1]
+    reach = 1.0
+    for j in range(n):
+        reach = max(reach, abs(x_levels[level - 1, j]))
+    for r in range(p):
+        drift = 0.0
+        norm2 = 0.0
         for j in range(n):
-            reach = max(reach, abs(x_levels[level - 1, j]))
-        for r in range(p):
-            drift = 0.0
-            norm2 = 0.0
-            for j in range(n):
-                drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
-                norm2 += rows[r, j] * rows[r, j]
-            if abs(drift) > hold_tolerance * reach * np.sqrt(norm2):
-                return _GIVE_UP
-    # Residual at the solution, then dual feasibility of the fixed variables:
-    # r_j = (Aᵀ(A x − b))_j + ε x_j + (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound.
+            drift += rows[r, j] * (x[j] - x_levels[level - 1, j])
+            norm2 += rows[r, j] * rows[r, j]
+        if abs(drift) > tolerances[1] * reach * np.sqrt(norm2):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy", inline="always")
+def _dual_feasible(level: int, eps: float, degenerate: bool, problem: tuple, state: tuple,
+                   scratch: tuple) -> int:
+    """Dual feasibility of the fixed variables at x: r_j = (Aᵀ(A x − b))_j + ε x_j +
+    (Eᵀλ)_j must be ≤ 0 at an upper, ≥ 0 at a lower bound. A wrong sign frees the variable
+    in the guess (_CORRECTED; _GIVE_UP when λ is not unique); otherwise the level's solution
+    and norms are stored: _OK."""
+    rows, targets, offsets, lower, upper = problem
+    guess, x_levels, norms2 = state
+    x, lam, residual = scratch[2], scratch[8], scratch[9]
+    n = rows.shape[1]
+    start, stop = offsets[level], offsets[level + 1]
+    p = start
     res2 = 0.0
     value2 = 0.0
     for r in range(start, stop):
@@ -350,9 +317,10 @@ def _level(
         s -= targets[r]
         residual[r - start] = s
         res2 += s * s
+    corrected = False
     for j in range(n):
-        state = guess[level, j]
-        if state == FREE or lower[j] == upper[j]:
+        value = guess[level, j]
+        if value == FREE or lower[j] == upper[j]:
             continue
         s = eps * x[j]
         magnitude = abs(s)  # the size of the terms summed: the tolerance is relative to it
@@ -365,7 +333,7 @@ def _level(
             s += term
             magnitude += abs(term)
         tol = _DUAL_TOL * magnitude
-        if (state == AT_UPPER and s > tol) or (state == AT_LOWER and s < -tol):
+        if (value == AT_UPPER and s > tol) or (value == AT_LOWER and s < -tol):
             if degenerate:
                 # With dependent held rows λ is not unique and this λ proves nothing.
                 return _GIVE_UP
@@ -379,7 +347,7 @@ def _level(
     return _OK
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+@nb.njit(cache=True, nogil=True, fastmath=FAST, error_model="numpy")
 def certify_equality_cascade(
     rows: np.ndarray,
     targets: np.ndarray,
@@ -428,13 +396,13 @@ def certify_equality_cascade(
     residual = np.empty(m)
     dropped = np.zeros(m, dtype=np.bool_)
     held = np.empty(m)
+    problem = (rows, targets, offsets, lower, upper)
+    tolerances = (regularization, hold_tolerance)
+    state = (guess, x_levels, norms2)
+    scratch = (free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held)
     for level in range(levels):
         for _ in range(_ATTEMPTS):
-            outcome = _level(
-                level, rows, targets, offsets, regularization, hold_tolerance, lower, upper,
-                guess, x_levels,
-                norms2, free, nonzero, x, M, g, AF, Y, S, lam, residual, dropped, held,
-            )
+            outcome = _level(level, problem, tolerances, state, scratch)
             if outcome != _CORRECTED:
                 break
         if outcome != _OK:

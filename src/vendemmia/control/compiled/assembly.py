@@ -1,8 +1,8 @@
 """The compiled part of the control tick: the hierarchy's rows from the robot's kinematics.
 
-:func:`assemble_hierarchy` builds, for one tick, what :class:`~vendemmia.control.SharedController`
-hands the solver: the velocity box and two levels of equality rows, in the solver's variable
-u (q̇ itself, or q̇ with the tracked base's (ẋ, ẏ) folded into one forward speed):
+:func:`assemble_hierarchy` builds, for one tick, what the compiled engine hands the solver:
+the velocity box and two levels of equality rows, in the solver's variable u (q̇ itself, or
+q̇ with the tracked base's (ẋ, ẏ) folded into one forward speed):
 
     box:          CBF joint limits ∩ velocity limits (Eq. 9–12), then reduced to u
     interaction:  per arm, (K_M/Ts + K_D) J q̇ = admittance (Eq. 24) or hand-guiding (Eq. 25)
@@ -10,8 +10,10 @@ u (q̇ itself, or q̇ with the tracked base's (ẋ, ẏ) folded into one forward
 
 Each task's arithmetic lives in its own module (:mod:`vendemmia.tasks`) as a compiled
 function that the task's class uses too; this module only gathers the inputs and places the
-rows. :func:`command_from_solution` maps the solution back to q̇ and the TCP twists J q̇.
-Everything is written into buffers that the controller preallocates.
+rows. :func:`command_from_solution` maps the solution back to q̇ and the TCP twists J q̇;
+:func:`run_tick` is the whole tick on the buffers of a tick table, which the engine
+(:mod:`vendemmia.control.compiled.engine`) preallocates. The reference engine
+(:mod:`vendemmia.control.reference`) is the same tick in NumPy, task by task.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from vendemmia.hqp.active_set import clamp_and_certify
+from vendemmia.control.compiled.tick_table import buffer, scalar_slot
+from vendemmia.hqp.compiled_check import certify_in_place
 from vendemmia.robot.compiled_kinematics import forward_into
 from vendemmia.tasks.admittance import admittance_target_into
 from vendemmia.tasks.gaze import gaze_rows_into
@@ -32,9 +35,9 @@ from vendemmia.validation import PHYSICAL_LIMIT, FloatArray
 __all__ = [
     "BAD_READING_FIELDS",
     "BASE_NONE",
-    "assemble_and_check",
     "assemble_hierarchy",
     "command_from_solution",
+    "run_tick",
 ]
 
 #: ``base[0]`` when the robot has no planar base (u is q̇ itself).
@@ -86,7 +89,7 @@ def assemble_hierarchy(
     gains: FloatArray,
     limits: FloatArray,
     nominal: FloatArray,
-    bounded: np.ndarray,
+    pulled: np.ndarray,
     posture_rows: np.ndarray,
     scalars: FloatArray,
     base: np.ndarray,
@@ -121,7 +124,7 @@ def assemble_hierarchy(
         gaze_target: the point for the head camera (3,) (m), or an empty array for none.
         gains: rows K_M, K_M/Ts, K_D, K_P, K_M/Ts + K_D (5, 6).
         limits: rows q_min, q_max, q̇_min, q̇_max, φ (5, n).
-        nominal, bounded: the posture q_nom (n,) and the joints it pulls (see PostureTask).
+        nominal, pulled: the posture q_nom (n,) and the joints it pulls (see PostureTask).
         posture_rows: the joints that keep a posture row when the gaze is active.
         scalars: [posture gain k, gaze gain, gaze weight].
         base: [x, y, yaw, forward] indices of a planar base (x = BASE_NONE: none).
@@ -176,28 +179,14 @@ def assemble_hierarchy(
 
     # Redundancy: the weighted gaze (2 rows), then the posture (identity rows).
     m = 6 * arms
-    m_q = 0
-    targets_q = np.empty(n)
-    posture_target_into(q, nominal, bounded, scalars[0], targets_q)
-    if use_gaze:
-        head_angular = np.empty((3, n))
-        for i in range(3):
-            for j in range(n):
-                head_angular[i, j] = jacobians[6 * arms + 3 + i, dof_index[j]]
-        gaze_rows_into(
-            head_angular, site_xpos[head_site], site_xmat[head_site].reshape(3, 3),
-            gaze_target, scalars[1], scalars[2], q_rows[:2], row_targets[m : m + 2],
-        )
-        m_q = 2
-    # With the gaze, the head's joints are left to it (posture_rows); without, every joint.
-    for a in range(posture_rows.shape[0] if use_gaze else n):
-        j = posture_rows[a] if use_gaze else a
-        q_rows[m_q, :] = 0.0
-        q_rows[m_q, j] = 1.0
-        row_targets[m + m_q] = targets_q[j]
-        m_q += 1
-    _to_u(q_rows[:m_q], base, kept, yaw, rows[m : m + m_q])
-    m += m_q
+    head_site_jacobian = jacobians[6 * arms : 6 * arms + 6] if use_gaze else jacobians[:0]
+    m += _redundancy_into(
+        q=q, gaze_target=gaze_target, head_jacobian=head_site_jacobian, dof_index=dof_index,
+        head_position=site_xpos[head_site], head_rotation=site_xmat[head_site].reshape(3, 3),
+        nominal=nominal, pulled=pulled, posture_rows=posture_rows, scalars=scalars,
+        base=base, kept=kept, yaw=yaw, q_rows=q_rows, rows=rows[m:],
+        row_targets=row_targets[m:],
+    )
 
     # The box on q̇, then on u.
     cbf_box_into(q, limits[0], limits[1], limits[2], limits[3], limits[4], box[2], box[3],
@@ -209,13 +198,53 @@ def assemble_hierarchy(
         reduce_box_into(box[2], box[3], kept, base[0], base[1], base[3], yaw, box[0], box[1])
     relaxation[0] = box[4].max()
 
-    n_u = rows.shape[1]
-    for r in range(m):
-        if not np.isfinite(row_targets[r]):
-            return -1
-        for j in range(n_u):
-            if not np.isfinite(rows[r, j]):
-                return -1
+    if not (_finite(rows[:m]) and _finite(row_targets[:m])):
+        return -1
+    return m
+
+
+@nb.njit(cache=True, nogil=True, inline="always")  # (see hqp.active_set)
+def _finite(array: FloatArray) -> bool:
+    """Every entry finite."""
+    for value in array.flat:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True, inline="always")  # (see hqp.active_set)
+def _redundancy_into(
+    q: FloatArray, gaze_target: FloatArray, head_jacobian: FloatArray, dof_index: np.ndarray,
+    head_position: FloatArray, head_rotation: FloatArray, nominal: FloatArray,
+    pulled: np.ndarray, posture_rows: np.ndarray, scalars: FloatArray, base: np.ndarray,
+    kept: np.ndarray, yaw: float, q_rows: FloatArray, rows: FloatArray,
+    row_targets: FloatArray,
+) -> int:
+    """Write the redundancy level's rows on u and their targets from the top of ``rows`` and
+    ``row_targets``: the gaze's two rows, weighted (when ``gaze_target`` has 3 entries; the
+    head camera's site Jacobian ``head_jacobian`` over all dofs, its pose), then the
+    posture's identity rows — with the gaze, those of ``posture_rows`` only (the head's joints
+    are left to it). Returns the number of rows; ``q_rows`` is scratch."""
+    n = q.shape[0]
+    m = 0
+    posture_targets = np.empty(n)
+    posture_target_into(q, nominal, pulled, scalars[0], posture_targets)
+    use_gaze = gaze_target.shape[0] == 3
+    if use_gaze:
+        angular = np.empty((3, n))
+        for i in range(3):
+            for j in range(n):
+                angular[i, j] = head_jacobian[3 + i, dof_index[j]]
+        gaze_rows_into(angular, head_position, head_rotation, gaze_target, scalars[1],
+                       scalars[2], q_rows[:2], row_targets[:2])
+        m = 2
+    for a in range(posture_rows.shape[0] if use_gaze else n):
+        j = posture_rows[a] if use_gaze else a
+        q_rows[m, :] = 0.0
+        q_rows[m, j] = 1.0
+        row_targets[m] = posture_targets[j]
+        m += 1
+    _to_u(q_rows[:m], base, kept, yaw, rows[:m])
     return m
 
 
@@ -244,44 +273,55 @@ def _twists_into(jacobian: FloatArray, qdot: FloatArray, twists: FloatArray) -> 
 
 
 @nb.njit(cache=True, nogil=True)
-def assemble_and_check(
-    q: FloatArray, model: int, data: int, qpos: FloatArray, qpos_index: np.ndarray,
-    jacobian_sites: np.ndarray, jacobians: FloatArray, dof_index: np.ndarray,
-    site_xpos: FloatArray, site_xmat: FloatArray, tcp_sites: np.ndarray, head_site: int,
-    wrenches: FloatArray, qdot: FloatArray, previous_twists: FloatArray,
-    hand_guided: np.ndarray, targets: FloatArray, gaze_target: FloatArray, gains: FloatArray,
-    limits: FloatArray, nominal: FloatArray, bounded: np.ndarray, posture_rows: np.ndarray,
-    scalars: FloatArray, base: np.ndarray, kept: np.ndarray, jacobian: FloatArray,
-    q_rows: FloatArray, rows: FloatArray, row_targets: FloatArray, box: FloatArray,
-    poses: FloatArray, relaxation: FloatArray, offsets: np.ndarray, box_lower: FloatArray,
-    box_upper: FloatArray,
-    regularization: float, hold_tolerance: float, guess: np.ndarray, x_levels: FloatArray,
-    norms2: FloatArray, qdot_command: FloatArray, twists: FloatArray,
-) -> tuple[int, int]:
-    """The whole compiled tick: :func:`assemble_hierarchy`, then the solver's active-set
-    check (:func:`vendemmia.hqp.active_set.clamp_and_certify`, on the solver's buffers from
-    ``HierarchicalSolver.check_buffers``) and, when it settles both levels,
-    :func:`command_from_solution` into ``qdot_command`` and ``twists``.
+def run_tick(table: np.ndarray, regularization: float, hold_tolerance: float) -> int:
+    """The whole compiled tick on the buffers of a :class:`~vendemmia.control.compiled.
+    tick_table.TickTable` (each looked up by its name): :func:`assemble_hierarchy`, then the
+    solver's active-set check (:func:`vendemmia.hqp.compiled_check.certify_in_place`, ε and
+    δ the solver's) and, when it settles every level, :func:`command_from_solution` into
+    ``qdot_command`` and ``twists``.
 
     Returns:
-        (rows, levels certified): rows < 0 is :func:`assemble_hierarchy`'s error code;
-        levels certified < 2 leaves the tick to the DAQP cascade (−1: a bad box).
+        the rows of the hierarchy, or :func:`assemble_hierarchy`'s negative error code; the
+        number of levels certified goes to the table's ``certified_out`` slot (fewer than
+        the levels leaves the tick to the DAQP cascade, −1 is a bad box).
     """
+    q = buffer(table, "q")
+    kept = buffer(table, "kept")
+    jacobian = buffer(table, "jacobian")
+    rows = buffer(table, "rows")
+    row_targets = buffer(table, "row_targets")
+    box = buffer(table, "box")
+    base = buffer(table, "base")
+    table[scalar_slot("certified_out")] = 0
     m = assemble_hierarchy(
-        q, model, data, qpos, qpos_index, jacobian_sites, jacobians, dof_index, site_xpos,
-        site_xmat, tcp_sites, head_site, wrenches, qdot, previous_twists, hand_guided,
-        targets, gaze_target, gains, limits, nominal, bounded, posture_rows, scalars, base,
-        kept, jacobian, q_rows, rows, row_targets, box, poses, relaxation,
+        q=q, model=table[scalar_slot("model")], data=table[scalar_slot("data")],
+        qpos=buffer(table, "qpos"), qpos_index=buffer(table, "qpos_index"),
+        jacobian_sites=buffer(table, "jacobian_sites"), jacobians=buffer(table, "jacobians"),
+        dof_index=buffer(table, "dof_index"), site_xpos=buffer(table, "site_xpos"),
+        site_xmat=buffer(table, "site_xmat"), tcp_sites=buffer(table, "tcp_sites"),
+        head_site=table[scalar_slot("head_site")], wrenches=buffer(table, "wrenches"),
+        qdot=buffer(table, "qdot"), previous_twists=buffer(table, "previous_twists"),
+        hand_guided=buffer(table, "hand_guided"), targets=buffer(table, "targets"),
+        gaze_target=buffer(table, "gaze_target"), gains=buffer(table, "gains"),
+        limits=buffer(table, "limits"), nominal=buffer(table, "nominal"),
+        pulled=buffer(table, "pulled"), posture_rows=buffer(table, "posture_rows"),
+        scalars=buffer(table, "scalars"), base=base, kept=kept, jacobian=jacobian,
+        q_rows=buffer(table, "q_rows"), rows=rows, row_targets=row_targets, box=box,
+        poses=buffer(table, "poses"), relaxation=buffer(table, "relaxation"),
     )
     if m < 0:
-        return m, 0
-    offsets[2] = m
+        return m
+    offsets = buffer(table, "offsets")
+    offsets[offsets.shape[0] - 1] = m
     n_u = kept.shape[0]
-    done = clamp_and_certify(
-        box[0, :n_u], box[1, :n_u], box_lower, box_upper, rows[:m], row_targets[:m], offsets,
-        regularization, hold_tolerance, guess, x_levels, norms2,
+    x_levels = buffer(table, "x_levels")
+    done = certify_in_place(
+        box[0, :n_u], box[1, :n_u], buffer(table, "box_lower"), buffer(table, "box_upper"),
+        rows[:m], row_targets[:m], offsets, regularization, hold_tolerance,
+        buffer(table, "guess"), x_levels, buffer(table, "norms2"),
     )
     if done == offsets.shape[0] - 1:
-        command_from_solution(x_levels[done - 1], q, base, kept, jacobian, qdot_command,
-                              twists)
-    return m, done
+        command_from_solution(x_levels[done - 1], q, base, kept, jacobian,
+                              buffer(table, "qdot_command"), buffer(table, "twists"))
+    table[scalar_slot("certified_out")] = done
+    return m
