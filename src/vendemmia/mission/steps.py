@@ -39,6 +39,8 @@ LOAD_LOST_TIME = 0.5  # s without the bunch's load before it counts as lost
 # cane or the blades opening give shorter spikes)
 STEM_HOLDS_FORCE = 25.0
 STEM_HOLDS_TIME = 0.2
+HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the operator
+HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
 
 
@@ -251,9 +253,15 @@ class Steps:
     # ------------------------------------------------------------------ the operator
 
     def _ask_help(self, state: WorldState, entering: bool) -> None:
+        """Ask by speech, once the arm has come to rest (handed over while moving, the
+        switch to hand-guiding would drop the trajectory's acceleration at once)."""
         h = self.h
-        h.motion.clear()
-        self.grippers_open()
+        if entering:
+            h.motion.clear()
+            self.grippers_open()
+        speed = float(np.linalg.norm(h.last_twists[h.arms.index(self.arm), :3]))
+        if speed > HANDOVER_SPEED and self._in_state() < HANDOVER_WAIT:
+            return
         limit = h.config.harvest.max_help_requests
         if self.attempt.help_requests >= limit:
             self._end_attempt("failed", f"still not harvested after {limit} requests for help")
