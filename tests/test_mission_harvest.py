@@ -185,3 +185,20 @@ def test_reach_is_judged_by_the_arms_joint_limits():
     assert not harvest.reaches("right", far) and not harvest.reaches("left", far)
     harvest.close()
 
+
+
+def test_a_bunch_is_given_up_after_its_requests_for_help(tmp_path):
+    # An operator who lets go after 1 s of guiding: the tool is left short of the stem, the
+    # cut frees nothing, and with one request for help allowed the robot gives the bunch up.
+    config = HarvestConfig.from_mapping({
+        "harvest": {"max_bunches": 1, "max_help_requests": 1, "cut_retries": 0},
+        "faults": {"operator_lets_go_after": 1.0}})
+    s = run_harvest("occluded", 0, config, tmp_path, options=RunOptions(record=False,
+                                                                         echo=False))
+    triggers = [t["trigger"] for t in s["transitions"]]
+    assert triggers.count("asked") == 1
+    assert triggers[triggers.index("cut_failed_again") + 1] == "gave_up"
+    attempt = s["attempts"][0]
+    assert attempt["help_requests"] == 1 and attempt["outcome"] == "failed"
+    assert "after 1 request for help" in attempt["reason"]
+    assert s["status"] == "completed" and s["joint_limit_violations"] == 0

@@ -264,7 +264,8 @@ class Steps:
             return
         limit = h.config.harvest.max_help_requests
         if self.attempt.help_requests >= limit:
-            self._end_attempt("failed", f"still not harvested after {limit} requests for help")
+            requests = "request" if limit == 1 else "requests"
+            self._end_attempt("failed", f"still not harvested after {limit} {requests} for help")
             self.fire("gave_up", self.attempt.reason)
             return
         text = (f"I cannot find where to cut this bunch. Please take my {self.arm} hand "
@@ -356,7 +357,8 @@ class Steps:
         if self.attempt.cut_attempts <= self.h.config.harvest.cut_retries:
             self.fire("cut_failed", reason + ": look again")
         else:
-            self.fire("cut_failed_again", reason + f" after {self.attempt.cut_attempts} cuts")
+            cuts = self.attempt.cut_attempts
+            self.fire("cut_failed_again", reason + f" after {cuts} cut{'s' if cuts > 1 else ''}")
 
     def _back_off(self, state: WorldState, entering: bool) -> None:
         if entering:
