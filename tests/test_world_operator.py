@@ -169,3 +169,21 @@ def test_operator_lets_go_when_the_bunch_it_guides_to_leaves_the_vine() -> None:
     assert len(let_go) == 1 and let_go[0].bunch == target
     sim.step(command(grippers={ARM: True}))
     assert np.abs(sim.data.xfrc_applied).max() < 1e-9
+
+
+def test_operator_asked_again_starts_over_and_keeps_count_of_its_effort() -> None:
+    sim = VineyardSim(WorldConfig(operator=OperatorConfig(reaction_delay=0.2)), "occluded", 0)
+    target = sim.spec.target
+    assert sim.request_help(ARM, target)
+    for _ in range(150):  # 0.2 s to come, then 0.1 s of guiding
+        sim.step(command())
+    status = sim.operator.status
+    assert status.state == GUIDING and status.effort > 0.0
+    spent, peak = status.effort, status.peak_force
+    assert not sim.request_help("left", target)  # busy with the other arm
+    assert sim.request_help(ARM, target)  # asked again about the arm it holds
+    again = sim.operator.status
+    assert again.state != GUIDING and again.effort == spent and again.peak_force == peak
+    for _ in range(150):
+        sim.step(command())
+    assert sim.operator.status.state == GUIDING and sim.operator.status.effort > spent

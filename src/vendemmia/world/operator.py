@@ -23,7 +23,7 @@ nothing), or gives up after ``patience`` seconds of guiding.
 
 States: ``idle`` → ``approaching`` (reaction delay) → ``guiding`` → ``released`` or
 ``gave_up``; ``absent`` if the operator never comes (scenario ``absent``). The effort is
-recorded: ∫‖f‖ dt and the peak force.
+recorded over the episode's requests: ∫‖f‖ dt and the peak force.
 """
 
 from __future__ import annotations
@@ -165,12 +165,17 @@ class SimulatedOperator:
 
     def request_help(self, arm: str, time: float, bunch: int) -> bool:
         """Ask for help with ``arm`` and bunch ``bunch`` (checked by the caller); False (and
-        nothing happens) if absent or already busy."""
+        nothing happens) if absent or busy with the other arm. Asked again about the arm it
+        is still holding, the operator starts over (a person asked again tries again). The
+        effort and peak force add up over the episode's requests."""
         if arm not in ("left", "right"):
             raise InputError("arm", f"expected 'left' or 'right', got {arm!r}")
-        if not self._present or self.status.state in (APPROACHING, GUIDING):
+        busy = self.status.state in (APPROACHING, GUIDING)
+        if not self._present or (busy and self.status.arm != arm):
             return False
-        self.status = OperatorStatus(state=APPROACHING, arm=arm, bunch=bunch, requested_at=time)
+        self.status = OperatorStatus(state=APPROACHING, arm=arm, bunch=bunch, requested_at=time,
+                                     effort=self.status.effort,
+                                     peak_force=self.status.peak_force)
         self._body = self._model.body(f"{arm}_gripper").id
         self._site = self._model.site(f"{arm}_{self.config.site}").id
         tcp = self._model.site(f"{arm}_tcp").id
