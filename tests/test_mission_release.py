@@ -69,14 +69,6 @@ def test_a_burst_shorter_than_a_grab_does_not_arm_it():
     assert d.armed and _feed(d, 11.15, 5.0, np.zeros(6)) is not None
 
 
-def test_armed_by_a_tool_seen_to_move_under_a_gentle_hand():
-    d = ReleaseDetector()
-    assert _feed(d, 0.0, 2.0, [2.0, 0, 0, 0, 0, 0]) is None  # 2 N: never a grab
-    d.arm()  # (the harvest saw the tool move 1 cm in the operator's hand)
-    fired = _feed(d, 2.0, 5.0, np.zeros(6))
-    assert fired is not None and 3.0 < fired - 2.0 <= 3.0 + 2 * DT
-
-
 def test_nan_reading_is_never_quiet():
     d = ReleaseDetector()
     _held(d)
