@@ -39,10 +39,6 @@ class ReleaseDetector:
         self.quiet_since: float | None = None
         self.fired_at: float | None = None
 
-    def arm(self) -> None:
-        """The operator has taken the tool, seen another way (it moved under the hand)."""
-        self.armed = True
-
     def update(self, time: float, wrench: ArrayLike) -> bool:
         """Feed one tick's h = [f; τ] (N, N·m) at ``time`` (s); True once released.
 

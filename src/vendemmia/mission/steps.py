@@ -41,7 +41,6 @@ STEM_HOLDS_FORCE = 25.0
 STEM_HOLDS_TIME = 0.2
 HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the operator
 HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
-GUIDED_DISTANCE = 0.01  # m the operator moved the tool: it has been taken in hand
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
 
 
@@ -62,7 +61,6 @@ class Steps:
         self._pulled_since: float | None = None  # s, since when the lift pulls hard
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
-        self._handed_at = np.zeros(3)  # m, the TCP when the arm was handed to the operator
         self._entered = ""
         self._stiffness = float(np.min(harvest.controller.config.gains.stiffness[:3]))  # N/m
         self._handlers = {name: getattr(self, f"_{name}") for name in harvest.machine.states}
@@ -285,16 +283,8 @@ class Steps:
         self.fire("asked", "spoken request for help")
 
     def _hand_guiding(self, state: WorldState, entering: bool) -> None:
-        """Wait for the operator to take the tool and let go (the release rule). A tool the
-        operator moved by GUIDED_DISTANCE counts as taken even if the hand pushed gently
-        (below the rule's grab force)."""
         h = self.h
         self.attempt.hand_guiding_s += h.sim.dt
-        if entering:
-            self._handed_at = h.tcp_position(self.arm).copy()
-        elif not self.release.armed and math.dist(h.tcp_position(self.arm),
-                                                  self._handed_at) > GUIDED_DISTANCE:
-            self.release.arm()
         released = self.release.update(h.time, h.wrench(self.arm))
         if self.release.quiet_since is None:
             self._let_go_pose = None
