@@ -61,7 +61,7 @@ def test_no_release_before_the_operator_has_held_the_tool():
 
 
 def test_a_burst_shorter_than_a_grab_does_not_arm_it():
-    d = ReleaseDetector()
+    d = ReleaseDetector(ReleaseSettings(grab_time=0.2))
     assert _feed(d, 0.0, 0.15, [9.0, 0, 0, 0, 0, 0]) is None  # 0.15 s of noise above 5 N
     assert not d.armed
     assert _feed(d, 0.15, 10.0, np.zeros(6)) is None  # so the quiet after it is no release

@@ -43,13 +43,14 @@ class ReleaseSettings(_Section):
     """When the operator has let go (Section IV): ‖f‖ ≤ ``force_threshold`` (N) and ‖τ‖ ≤
     ``torque_threshold`` (N·m) on the processed wrench for more than ``hold_time`` (s),
     once the operator has held the tool (a force above ``grab_force``, N, for ``grab_time``,
-    s)."""
+    s: 0 by default, one tick, as an operator's brief push; longer keeps a burst of sensor
+    noise from arming it, and misses an operator who pushes gently)."""
 
     force_threshold: Positive = 3.0
     torque_threshold: Positive = 1.0
     hold_time: Positive = 3.0
     grab_force: Positive = 5.0
-    grab_time: Positive = 0.2
+    grab_time: NonNegative = 0.0
 
 
 class MotionSettings(_Section):

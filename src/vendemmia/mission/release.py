@@ -7,9 +7,9 @@ more than 3 s the robot switches back to autonomous mode."
 
 The detector reads the processed wrench h (gripper weight removed, low-pass filtered: the
 controller's :class:`~vendemmia.control.wrench.WrenchProcessor`) once per tick. It arms when
-the operator has taken hold of the tool (‖f‖ above ``grab_force`` for ``grab_time``: a hand
-leads for longer than a burst of sensor noise lasts): without that, a quiet sensor before
-the operator arrives would read as a release. Once armed, it fires when both
+the operator has taken hold of the tool (‖f‖ above ``grab_force`` for ``grab_time``; set it
+above a burst of sensor noise's length where such bursts happen): without that, a quiet
+sensor before the operator arrives would read as a release. Once armed, it fires when both
 norms have stayed at or below their thresholds for more than ``hold_time`` seconds of
 simulated time; any tick above either threshold (a spike) restarts the count.
 """
