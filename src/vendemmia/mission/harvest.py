@@ -187,11 +187,12 @@ class Harvest:
     def _finite(self, readings: FloatArray) -> FloatArray:
         """The wrist readings (arms × 6) with a non-finite one replaced by that arm's last
         good reading; MAX_BAD_READINGS ticks in a row with one is a safe stop."""
-        if np.isfinite(readings).all():
+        finite = np.isfinite(readings)
+        if finite.all():
             self._bad_readings = 0
             self._good_readings = readings
             return readings
-        bad = ~np.isfinite(readings).all(axis=1)
+        bad = ~finite.all(axis=1)
         fixed = np.where(bad[:, None], self._good_readings, readings)
         self._good_readings = fixed
         self._bad_readings += 1
