@@ -89,3 +89,15 @@ def test_thresholds_are_configurable():
 def test_bad_wrench_shape_names_the_field():
     with pytest.raises(InputError, match="wrench"):
         ReleaseDetector().update(0.0, [1.0, 2.0])
+
+
+def test_a_gentle_push_arms_it_and_the_drift_at_rest_does_not():
+    d = ReleaseDetector()
+    assert _feed(d, 0.0, 60.0, [0.3, -0.3, 0.3, 0.05, 0, 0]) is None  # ‖f‖ 0.52 N for 60 s
+    assert not d.armed
+    assert _feed(d, 60.0, 1.0, [2.0, 1.5, 0, 0, 0.2, 0]) is None  # 2.5 N: the tool is led
+    assert d.armed and d.pushing
+    fired = _feed(d, 61.0, 5.0, [0.3, 0, 0, 0, 0, 0])
+    assert not d.pushing
+    # below 3 N is quiet already: the count started when the grab (0.2 s) armed it
+    assert fired is not None and 3.0 < fired - 60.2 <= 3.0 + 2 * DT

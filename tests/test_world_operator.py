@@ -16,9 +16,15 @@ import numpy as np
 import pytest
 
 from vendemmia.geometry import rotation_log
-from vendemmia.robot.farming_robot import JOINT_NAMES, arm_joint_names
-from vendemmia.robot.tool import cut_pose, horizontal_approach
-from vendemmia.world.operator import GUIDING, RELEASED, OperatorConfig, minimum_jerk
+from vendemmia.robot.farming_robot import GRIP_DEPTH, JOINT_NAMES, arm_joint_names
+from vendemmia.world.grip_point import grip_pose
+from vendemmia.world.operator import (
+    GUIDING,
+    RELEASED,
+    RETRY_TURNS,
+    OperatorConfig,
+    minimum_jerk,
+)
 from vendemmia.world.reach import tool_pose
 from vendemmia.world.simulation import VineyardSim, WorldConfig, command
 from vendemmia.world.state import CUT_OK, GRASP_OK, OPERATOR
@@ -66,9 +72,10 @@ class HandGuiding:
 
 
 def _true_cut_pose(sim: VineyardSim, index: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the operator aims: the grip a person chooses on the true peduncle."""
     truth = sim.ground_truth().bunches[index]
-    return cut_pose(truth.cut_point, truth.peduncle[0] - truth.peduncle[1],
-                    horizontal_approach(truth.cut_point, sim.data.body("torso").xpos))
+    return grip_pose(np.asarray(truth.peduncle), sim.data.body("torso").xpos,
+                     sim.config.operator.grip_drop)
 
 
 def test_minimum_jerk_endpoints() -> None:
@@ -85,8 +92,11 @@ def test_minimum_jerk_endpoints() -> None:
 
 def test_operator_guides_to_the_bunch_asked_about_and_the_harvest_succeeds() -> None:
     # Two bunches within reach, 12 cm apart: the robot asks about the farther one.
-    # (A quick operator, pushing harder soon when a cane holds the tool back.)
-    config = WorldConfig(operator=OperatorConfig(reaction_delay=0.5, persistence=3.0))
+    # (A quick operator, pushing harder soon when a cane holds the tool back; it grips at the
+    # cut point: the plain controller here moves the arm's joints only, and the lower grip
+    # there takes the torso's turn too.)
+    config = WorldConfig(operator=OperatorConfig(reaction_delay=0.5, persistence=3.0,
+                                                 grip_drop=0.0))
     sim = VineyardSim(config, "multi", 3)
     tcp = sim.data.site(f"{ARM}_tcp").xpos.copy()
     asked, other = 2, 1
@@ -98,13 +108,19 @@ def test_operator_guides_to_the_bunch_asked_about_and_the_harvest_succeeds() -> 
     state = sim.state()
     assert sim.request_help(ARM, asked)
     seen_guiding = False
+    path = []
     for _ in range(int(25.0 / sim.dt)):
         state = sim.step(controller(state))
         seen_guiding |= sim.operator.status.state == GUIDING
+        path.append(sim.data.site(f"{ARM}_tcp").xpos.copy())
         if sim.operator.status.state == RELEASED:
             break
     status = sim.operator.status
     assert seen_guiding and status.state == RELEASED, f"operator {status.state}"
+    # It brought the tool in front of the stem first, then onto it along the approach.
+    goal, goal_rotation = _true_cut_pose(sim, asked)
+    waypoint = goal - config.operator.approach_distance * goal_rotation[:, 0]
+    assert np.min(np.linalg.norm(np.array(path) - waypoint, axis=1)) < 0.04  # (it lags the hand)
     assert status.bunch == asked
     assert status.final_error <= config.operator.tolerance
     assert status.final_angle_error <= config.operator.angle_tolerance
@@ -115,10 +131,11 @@ def test_operator_guides_to_the_bunch_asked_about_and_the_harvest_succeeds() -> 
     assert np.abs(sim.data.xfrc_applied).max() < 1e-6
     position, rotation = _true_cut_pose(sim, asked)
     site = sim.data.site(f"{ARM}_tcp")
-    assert np.linalg.norm(site.xpos - position) <= 0.015
-    # (the free tool coasts after the hand leaves it: a little further in angle than in
-    # position, which the grasp and the cut below tolerate)
-    assert np.linalg.norm(rotation_log(rotation @ site.xmat.reshape(3, 3).T)) <= 0.2
+    # (it may have come from another side, turned about the stem: the TCP then lies on a
+    # circle of radius GRIP_DEPTH around the stem, the tool turned as much)
+    assert np.linalg.norm(site.xpos - position) <= 0.015 + GRIP_DEPTH * max(RETRY_TURNS)
+    angle = np.linalg.norm(rotation_log(rotation @ site.xmat.reshape(3, 3).T))
+    assert angle <= 0.2 + max(RETRY_TURNS)
     # And the tool's pose is good enough: a grasp and a cut there take the bunch asked about.
     for _ in range(120):
         state = sim.step(command(grippers={ARM: True}))
@@ -187,3 +204,53 @@ def test_operator_asked_again_starts_over_and_keeps_count_of_its_effort() -> Non
     for _ in range(150):
         sim.step(command())
     assert sim.operator.status.state == GUIDING and sim.operator.status.effort > spent
+
+
+def test_a_person_grips_below_the_shoot_and_above_the_berries() -> None:
+    from vendemmia.robot.farming_robot import BLADE_OFFSET, JAW_HALF_HEIGHT
+    from vendemmia.world.grip_point import BERRY_MARGIN, grip_depth
+    from vendemmia.world.scenario import CUT_BELOW_CANE
+
+    assert grip_depth(0.085, 0.018) == pytest.approx(CUT_BELOW_CANE + 0.018)  # a long stem
+    short = grip_depth(0.06, 0.018)
+    assert CUT_BELOW_CANE <= short < CUT_BELOW_CANE + 0.018
+    fingers_bottom = short + BLADE_OFFSET + JAW_HALF_HEIGHT  # below the junction
+    assert fingers_bottom == pytest.approx(0.06 - BERRY_MARGIN)
+    assert grip_depth(0.03, 0.018) == CUT_BELOW_CANE  # never above the cut point
+    peduncle = np.array([[0.8, 0.0, 1.40], [0.8, 0.0, 1.375], [0.8, 0.0, 1.35], [0.8, 0.0, 1.315]])
+    position, rotation = grip_pose(peduncle, np.array([0.0, 0.0, 1.3]), 0.018)
+    np.testing.assert_allclose(rotation[:, 2], [0.0, 0.0, 1.0], atol=1e-12)
+    blade = position + BLADE_OFFSET * rotation[:, 2]
+    assert 1.40 - blade[2] == pytest.approx(grip_depth(0.085, 0.018))
+    from vendemmia.errors import InputError
+
+    with pytest.raises(InputError, match="grip_drop"):
+        OperatorConfig(grip_drop=0.2)
+    with pytest.raises(InputError, match="approach_distance"):
+        OperatorConfig(approach_distance=-0.1)
+
+
+def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
+    # The tool does not move at all (the model is never stepped): however the operator
+    # pushes, it makes no progress, and a person tries the other approaches, then gives up
+    # after its patience.
+    from vendemmia.robot import farming_robot_model
+    from vendemmia.world.operator import SimulatedOperator
+
+    model = farming_robot_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    tcp = data.site(f"{ARM}_tcp")
+    goal = (tcp.xpos + np.array([0.1, 0.0, 0.05]), tcp.xmat.reshape(3, 3).copy())
+    config = OperatorConfig(reaction_delay=0.0, patience=30.0, tremor=0.0)
+    operator = SimulatedOperator(model, config, np.random.default_rng(0), True,
+                                 lambda bunch: goal)
+    assert operator.request_help(ARM, 0.0, 0)
+    while operator.status.state in ("approaching", "guiding") and data.time < 40.0:
+        data.xfrc_applied[:] = 0.0
+        operator.apply(data)
+        data.time += model.opt.timestep
+    status = operator.status
+    assert status.approaches == 1 + len(RETRY_TURNS)
+    assert status.state == "gave_up" and status.ended_at == pytest.approx(30.0, abs=0.01)
+    assert status.final_error > config.tolerance

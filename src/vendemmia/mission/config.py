@@ -42,15 +42,16 @@ class _Section(BaseModel):
 class ReleaseSettings(_Section):
     """When the operator has let go (Section IV): ‖f‖ ≤ ``force_threshold`` (N) and ‖τ‖ ≤
     ``torque_threshold`` (N·m) on the processed wrench for more than ``hold_time`` (s),
-    once the operator has held the tool (a force above ``grab_force``, N, for ``grab_time``,
-    s: 0 by default, one tick, as an operator's brief push; longer keeps a burst of sensor
-    noise from arming it, and misses an operator who pushes gently)."""
+    once the operator has held the tool: a force above ``grab_force`` (N) for ``grab_time``
+    (s). An operator who brings the tool only a few centimetres pushes with 2–3 N (the
+    free arm moves at f / K_D, ≈ 4 mm/s per newton); at rest, and drifting with no operator
+    for a minute, the processed force stays below 0.6 N."""
 
     force_threshold: Positive = 3.0
     torque_threshold: Positive = 1.0
     hold_time: Positive = 3.0
-    grab_force: Positive = 5.0
-    grab_time: NonNegative = 0.0
+    grab_force: Positive = 1.5
+    grab_time: NonNegative = 0.2
 
 
 class MotionSettings(_Section):
@@ -67,8 +68,10 @@ class HarvestSettings(_Section):
 
     Attributes:
         pre_grasp_distance: m back from the cut pose along the approach direction.
-        cane_clearance: m further down the stem than the cut point (perceived, or where the
-            operator left the tool) the blades close, to keep the fingers off the cane.
+        cane_clearance: m further down the stem than the perceived cut point the blades
+            close, to keep the fingers off the shoot that runs on past the peduncle's
+            junction; at most as far as keeps the fingers ``berry_clearance`` (m) above the
+            bunch's top (as perceived). Where the operator left the tool, it grasps as left.
         draw_back_distance: m the held bunch is drawn straight back along the approach after
             the cut, out of the canopy (canes reach 10–20 cm toward the robot).
         lift_height: m the held bunch is then raised.
@@ -94,7 +97,8 @@ class HarvestSettings(_Section):
     """
 
     pre_grasp_distance: Positive = 0.10
-    cane_clearance: NonNegative = 0.008
+    cane_clearance: NonNegative = 0.018
+    berry_clearance: NonNegative = 0.01
     draw_back_distance: Positive = 0.2
     lift_height: Positive = 0.03
     place_clearance: Positive = 0.05

@@ -35,7 +35,7 @@ from vendemmia.mission.steps import Steps
 from vendemmia.mission.viewpoint import WristViewPlanner
 from vendemmia.perception import Perception
 from vendemmia.robot import farming_robot_description, farming_robot_model
-from vendemmia.robot.farming_robot import BASE_JOINTS, TORSO_JOINTS, arm_joint_names
+from vendemmia.robot.farming_robot import BASE_JOINTS, JOINT_NAMES, TORSO_JOINTS, arm_joint_names
 from vendemmia.robot.kinematics import Pose
 from vendemmia.types import ArmMode
 from vendemmia.validation import FloatArray
@@ -124,8 +124,12 @@ class Harvest:
                                      reading.sensor_to_world[:3, :3])
         self.tcp_poses = np.array([np.concatenate([p.position, p.rotation.ravel()])
                                    for p in self.controller.tcp_poses(self.state.q)])
+        self._qpos_addresses = model.jnt_qposadr[[model.joint(n).id for n in JOINT_NAMES]]
+        self._torso_body = model.body("torso").id
+        # The TCP poses (world) at the start: the arms out of the head camera's view.
         self.observation_poses = [Pose(p[:3].copy(), p[3:12].reshape(3, 3).copy())
                                   for p in self.tcp_poses]
+        self._start_torso = self._torso_frame(self.state.q)
         self.motion = ArmMotion(self.config.motion)
         self.grippers = dict.fromkeys(self.arms, False)
         self.scissors = dict.fromkeys(self.arms, False)
@@ -277,6 +281,24 @@ class Harvest:
             if position_error <= REACH_POSITION and orientation_error <= REACH_ORIENTATION:
                 return True
         return False
+
+    def _torso_frame(self, q: FloatArray) -> Pose:
+        """The torso's pose (world) at joints ``q`` (21,): what carries the arms and the head."""
+        data = self._ik_data
+        data.qpos[self._qpos_addresses] = q
+        mujoco.mj_kinematics(self.viewpoints.model, data)
+        return Pose(data.xpos[self._torso_body].copy(),
+                    data.xmat[self._torso_body].reshape(3, 3).copy())
+
+    def observation_pose(self, arm: str) -> Pose:
+        """``arm``'s observation TCP pose (world) for where the torso is now: the start's pose
+        carried along with the torso, so that the arm stays out of the head camera's view
+        however far the base has drifted or the torso turned."""
+        start, now = self._start_torso, self._torso_frame(self.state.q)
+        pose = self.observation_poses[self.arms.index(arm)]
+        turn = now.rotation @ start.rotation.T
+        return Pose(now.position + turn @ (pose.position - start.position),
+                    turn @ pose.rotation)
 
     def wrench(self, arm: str) -> FloatArray:
         """The arm's processed wrench h (6,), world frame at the TCP."""

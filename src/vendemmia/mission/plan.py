@@ -15,7 +15,12 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vendemmia.robot.farming_robot import JOINT_NAMES, NOMINAL_ARM, arm_joint_names
+from vendemmia.robot.farming_robot import (
+    JAW_HALF_HEIGHT,
+    JOINT_NAMES,
+    NOMINAL_ARM,
+    arm_joint_names,
+)
 from vendemmia.robot.kinematics import Pose
 from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.validation import FloatArray
@@ -50,6 +55,17 @@ def grasp_pose(cut_point: ArrayLike, approach: ArrayLike,
     """The cut pose for ``cut_point`` approached along ``approach``."""
     position, rotation = cut_pose(cut_point, stem_direction, approach)
     return Pose(position, rotation)
+
+
+def stem_drop(grasp: Pose, bunch_top: ArrayLike, wanted: float, berry_clearance: float
+              ) -> float:
+    """How far (m) ``grasp`` may move down the stem: ``wanted``, at most as far as keeps the
+    fingers' lower edge (JAW_HALF_HEIGHT below the TCP) ``berry_clearance`` above the bunch's
+    top (world, m: where its berries begin); never negative."""
+    down = float(grasp.rotation[2, 2])  # the stem's vertical share (the TCP's z points up it)
+    height = float(grasp.position[2] - np.asarray(bunch_top, dtype=float)[2]) - berry_clearance
+    room = height / max(down, 0.5) - JAW_HALF_HEIGHT
+    return float(min(wanted, max(room, 0.0)))
 
 
 def down_the_stem(grasp: Pose, distance: float) -> Pose:

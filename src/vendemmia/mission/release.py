@@ -7,11 +7,12 @@ more than 3 s the robot switches back to autonomous mode."
 
 The detector reads the processed wrench h (gripper weight removed, low-pass filtered: the
 controller's :class:`~vendemmia.control.wrench.WrenchProcessor`) once per tick. It arms when
-the operator has taken hold of the tool (‖f‖ above ``grab_force`` for ``grab_time``; set it
-above a burst of sensor noise's length where such bursts happen): without that, a quiet
-sensor before the operator arrives would read as a release. Once armed, it fires when both
-norms have stayed at or below their thresholds for more than ``hold_time`` seconds of
-simulated time; any tick above either threshold (a spike) restarts the count.
+the operator has taken hold of the tool (‖f‖ above ``grab_force`` for ``grab_time``: above
+the sensor's drift at rest, below a gentle operator's push): without that, a quiet sensor
+before the operator arrives would read as a release. Once armed, it fires when both norms
+have stayed at or below their thresholds for more than ``hold_time`` seconds of simulated
+time; any tick above either threshold (a spike) restarts the count. :attr:`pushing` tells
+whether this tick's force is above ``grab_force`` (the operator still leads the tool).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ class ReleaseDetector:
     def reset(self) -> None:
         """Forget everything: not armed, no quiet time."""
         self.armed = False
+        self.pushing = False
         self.grabbed_since: float | None = None
         self.quiet_since: float | None = None
         self.fired_at: float | None = None
@@ -55,8 +57,10 @@ class ReleaseDetector:
         s = self.settings
         if not (math.isfinite(force) and math.isfinite(torque)):
             self.quiet_since = None
+            self.pushing = False
             return False
-        if force <= s.grab_force:
+        self.pushing = force > s.grab_force
+        if not self.pushing:
             self.grabbed_since = None
         elif self.grabbed_since is None:
             self.grabbed_since = time

@@ -41,6 +41,7 @@ STEM_HOLDS_FORCE = 25.0
 STEM_HOLDS_TIME = 0.2
 HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the operator
 HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
+GRASP_SLACK = 0.01  # m: the open fingers' room around a stem, beyond the arrival tolerance
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
 
 
@@ -56,9 +57,10 @@ class Steps:
         self.grasp: Pose | None = None
         self.release = ReleaseDetector(harvest.config.release)
         self.cut_wrench = np.zeros(3)  # N, the wrist's force when the cut was judged done
-        self._let_go_pose: Pose | None = None  # the TCP when the operator's force went quiet
+        self._let_go_pose: Pose | None = None  # the TCP at the operator's last push
         self._loaded_at = 0.0  # s, when the carried bunch's load was last felt
         self._pulled_since: float | None = None  # s, since when the lift pulls hard
+        self._help_after_back_off = False  # no retry left: back off, then ask for help
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
         self._entered = ""
@@ -90,9 +92,10 @@ class Steps:
     def _in_state(self) -> float:
         return self.h.time - self.h.machine.entered_at
 
-    def _move(self, goal: Pose, entering: bool) -> str | None:
+    def _move(self, goal: Pose, entering: bool, slack: float = 0.0) -> str | None:
         """Follow a segment to ``goal``: None while moving, ``"arrived"`` or
-        ``"goal_failed"`` (with the reason in ``self.failure``)."""
+        ``"goal_failed"`` (with the reason in ``self.failure``); held off the goal past the
+        time-out, within ``slack`` (m) more than the arrival tolerance still arrives."""
         h, s = self.h, self.h.config.harvest
         if entering:
             h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
@@ -109,6 +112,8 @@ class Steps:
             if final <= s.arrive_tolerance + give:
                 return "arrived"
             if h.time - h.motion.end_time > s.goal_timeout:
+                if final <= s.arrive_tolerance + give + slack:
+                    return "arrived"
                 self.failure = f"goal not reached: {final * 100:.1f} cm off after the timeout"
                 return "goal_failed"
         return None
@@ -211,12 +216,18 @@ class Steps:
         h = self.h
         point = np.asarray(cut_point, dtype=float)
         base = np.array([*h.state.q[:2], point[2]])  # the approach: from the robot's base
-        self.grasp = plan.down_the_stem(plan.grasp_pose(point, horizontal_approach(point, base)),
-                                        h.config.harvest.cane_clearance)
+        self.grasp = self._down_the_stem(plan.grasp_pose(point, horizontal_approach(point, base)))
         faults = h.config.faults
         if self.attempt.cut_attempts < faults.cut_miss_count:  # an injected miss
             self.grasp = plan.pre_grasp_pose(self.grasp, faults.cut_miss)
         self.attempt.cut_point, self.attempt.cut_source = point, source
+
+    def _down_the_stem(self, pose: Pose) -> Pose:
+        """``pose`` moved down the stem by the cane clearance, as far as the bunch's top (seen
+        by the head camera) leaves room for the fingers above its berries."""
+        s = self.h.config.harvest
+        drop = plan.stem_drop(pose, self.target.bunch.top, s.cane_clearance, s.berry_clearance)
+        return plan.down_the_stem(pose, drop)
 
     def _move_to_view(self, state: WorldState, entering: bool) -> None:
         h = self.h
@@ -256,8 +267,9 @@ class Steps:
         """Ask by speech, once the arm has come to rest (handed over while moving, the
         switch to hand-guiding would drop the trajectory's acceleration at once)."""
         h = self.h
-        if entering:
-            h.motion.clear()
+        if entering:  # hold where the arm is (a goal it failed to reach would pull it on)
+            here = h.tcp_pose(self.arm)
+            h.motion.plan_from(self.arm, here, here, h.time)
             self.grippers_open()
         speed = float(np.linalg.norm(h.last_twists[h.arms.index(self.arm), :3]))
         if speed > HANDOVER_SPEED and self._in_state() < HANDOVER_WAIT:
@@ -284,15 +296,17 @@ class Steps:
 
     def _hand_guiding(self, state: WorldState, entering: bool) -> None:
         h = self.h
+        if entering:
+            h.motion.clear()  # the operator leads: no trajectory for this arm
         self.attempt.hand_guiding_s += h.sim.dt
         released = self.release.update(h.time, h.wrench(self.arm))
-        if self.release.quiet_since is None:
-            self._let_go_pose = None
-        elif self._let_go_pose is None:  # the pose where the operator left the tool (a
-            self._let_go_pose = h.tcp_pose(self.arm)  # cane may push the free arm after)
+        if entering or self.release.pushing:
+            # the pose of the operator's last push: where it left the tool (a cane may
+            # push the free arm after; a gentle operator's push stays below 3 N throughout)
+            self._let_go_pose = h.tcp_pose(self.arm)
         if released:
             pose = self._let_go_pose
-            self.grasp = plan.down_the_stem(pose, h.config.harvest.cane_clearance)
+            self.grasp = pose  # the operator chose where the fingers go
             self.attempt.cut_point, self.attempt.cut_source = pose.position, "operator"
             self.fire("released", "operator let go: ‖f‖ ≤ "
                       f"{h.config.release.force_threshold:g} N and ‖τ‖ ≤ "
@@ -315,7 +329,9 @@ class Steps:
             self.fire(result, self.failure if result == "goal_failed" else "at pre-grasp")
 
     def _grasp(self, state: WorldState, entering: bool) -> None:
-        result = self._move(self.grasp, entering)
+        # Held a little off the cut pose (a shoot pressing on the gripper), the stem may still
+        # lie between the open fingers: close them and let them tell.
+        result = self._move(self.grasp, entering, slack=GRASP_SLACK)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "at the cut pose")
 
@@ -354,18 +370,24 @@ class Steps:
     def _cut_failed(self, reason: str) -> None:
         """Open the tools; look again while retries are left, else ask for help."""
         self.grippers_open()
-        if self.attempt.cut_attempts <= self.h.config.harvest.cut_retries:
+        self._help_after_back_off = self.attempt.cut_attempts > self.h.config.harvest.cut_retries
+        if not self._help_after_back_off:
             self.fire("cut_failed", reason + ": look again")
         else:
             cuts = self.attempt.cut_attempts
             self.fire("cut_failed_again", reason + f" after {cuts} cut{'s' if cuts > 1 else ''}")
 
     def _back_off(self, state: WorldState, entering: bool) -> None:
+        """Back out along the approach: to look again, or, with no retry left, to hand the
+        arm over out of the canopy (a cane caught between the open fingers stays there if
+        the operator starts from the failed grasp)."""
         if entering:
             distance = self.h.config.harvest.pre_grasp_distance
             self._goal = plan.pre_grasp_pose(self.grasp, distance)
         result = self._move(self._goal, entering)
-        if result is not None:
+        if result == "arrived" and self._help_after_back_off:
+            self.fire("help_needed", "backed off: no retry left")
+        elif result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "backed off")
 
     def _carrying(self) -> bool:
@@ -484,8 +506,8 @@ class Steps:
         if entering:
             self.grippers_open()
             self._end_attempt("failed", "ended without a harvest")
-        goal = h.observation_poses[h.arms.index(self.arm)]
-        result = self._move(goal, entering)
+            self._goal = h.observation_pose(self.arm)
+        result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "back to observe")
 

@@ -9,14 +9,25 @@ a reaction delay it grasps the gripper and moves it with a spring–damper "virt
     τ = K_r log(R_h(t) Rᵀ) + D_r (ω_h(t) − ω),         ‖τ‖ ≤ τ_max
 
 where p, ṗ are the guided site's position and velocity (``site``: the TCP by default), R, ω
-the gripper's orientation and angular velocity, and the hand (h, R_h) follows a minimum-jerk
-path from the gripper's pose at the start of guiding to the goal pose (the guided site where
-it is when the TCP is at the cut pose; the cut pose's orientation, by the same minimum-jerk
-profile on the rotation angle), over ``max(min_duration, distance / mean_speed)`` seconds;
-after that the hand tracks the (live) goal and, like a person who finds the tool held back
+the gripper's orientation and angular velocity, and the hand (h, R_h) follows minimum-jerk
+paths from the gripper's pose at the start of guiding to the goal pose (the guided site where
+it is when the TCP is at the cut pose; the cut pose's orientation). Like a person, who brings
+the tool in front of the stem and then onto it (a straight line from a side view, or from a
+grasp that failed on a cane, runs through the canopy and pins the gripper against a cane:
+the wrist then reads next to nothing, the operator's push and the cane's cancel), the path
+passes through the approach point ``approach_distance`` in front of the goal along the cut
+pose's approach axis (unless the tool starts within 2 cm of it): start → approach point, each
+segment over ``max(min_duration, length / mean_speed)`` seconds (the second at least
+``min_duration / 2``), the rotation turned to the goal's on the first, by the same
+minimum-jerk profile on the rotation angle. After that the hand tracks the (live) goal and,
+like a person who finds the tool held back
 (a cane pressing on it), pushes harder the longer it stays off: the springs' errors are
 integrated at the rate ``persistence`` (1/s) into the force and torque (within their
-limits). The wrench is applied at the guided site on the gripper body. The operator lets go
+limits). A person who finds the tool stuck (no :data:`PROGRESS` closer to the goal in
+:data:`STUCK_TIME` seconds after the path has ended: the gripper pinned against a shoot
+across the way, the push and the shoot's reaction cancelling on the wrist) brings it back out
+and in again with the approach turned about the stem, by each of :data:`RETRY_TURNS` in
+turn (the stem stays where it is, the tool comes from another side). The wrench is applied at the guided site on the gripper body. The operator lets go
 as soon as the site is within ``tolerance`` of its goal and the gripper within
 ``angle_tolerance`` of the goal orientation after the path has ended (and then applies
 nothing), or gives up after ``patience`` seconds of guiding.
@@ -37,6 +48,7 @@ import numpy as np
 
 from vendemmia.errors import InputError
 from vendemmia.geometry import rotation_exp, rotation_log
+from vendemmia.robot.farming_robot import GRIP_DEPTH
 from vendemmia.validation import FloatArray, as_positive
 
 CutPose = tuple[FloatArray, FloatArray]  # TCP (position (3,), rotation (3, 3)), world frame
@@ -47,6 +59,11 @@ GUIDING = "guiding"
 RELEASED = "released"
 GAVE_UP = "gave_up"
 ABSENT = "absent"
+
+APPROACH_SKIP = 0.02  # m: a tool this close to the approach point goes straight to the goal
+PROGRESS = 0.005  # m closer to the goal that counts as progress ...
+STUCK_TIME = 2.0  # s ... within this time, else the tool is stuck
+RETRY_TURNS = (0.45, -0.45)  # rad about the stem for the approaches tried after the first
 
 
 @dataclass(frozen=True)
@@ -66,6 +83,11 @@ class OperatorConfig:
         angle_tolerance: rad, ... and the gripper's orientation this close to the goal's.
         patience: s of guiding before giving up.
         mean_speed: m/s of the hand along the minimum-jerk path; ``min_duration`` s.
+        approach_distance: m in front of the goal, along the cut pose's approach axis, that
+            the hand passes through (0: a straight line to the goal).
+        grip_drop: m below the true cut point a person puts the blades, clear of the shoot
+            that runs on past the junction (as far as the berries leave room:
+            ``world.grip_point``).
         site: the guided point, ``"tcp"`` or ``"blade"``.
     """
 
@@ -83,6 +105,8 @@ class OperatorConfig:
     patience: float = 40.0
     mean_speed: float = 0.08
     min_duration: float = 2.0
+    approach_distance: float = 0.08
+    grip_drop: float = 0.018
     site: str = "tcp"
 
     def __post_init__(self) -> None:
@@ -90,7 +114,7 @@ class OperatorConfig:
                      "tolerance", "angle_tolerance", "patience", "mean_speed", "min_duration"):
             as_positive(name, getattr(self, name))
         for name in ("reaction_delay", "damping", "rotational_damping", "persistence",
-                     "tremor"):
+                     "tremor", "approach_distance", "grip_drop"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0.0:
                 raise InputError(name, f"must be finite and >= 0, got {value!r}")
@@ -98,6 +122,11 @@ class OperatorConfig:
             raise InputError("site", f"expected 'tcp' or 'blade', got {self.site!r}")
         if self.tolerance > 0.05:
             raise InputError("tolerance", f"at most 0.05 m, got {self.tolerance!r}")
+        if self.grip_drop > 0.04:
+            raise InputError("grip_drop", f"at most 0.04 m, got {self.grip_drop!r}")
+        if self.approach_distance > 0.3:
+            raise InputError("approach_distance", f"at most 0.3 m, got "
+                             f"{self.approach_distance!r}")
         if self.angle_tolerance > 0.5:
             raise InputError("angle_tolerance", f"at most 0.5 rad, got "
                              f"{self.angle_tolerance!r}")
@@ -125,6 +154,7 @@ class OperatorStatus:
     ended_at: float | None = None
     effort: float = 0.0  # ∫‖f‖ dt, N·s
     peak_force: float = 0.0  # N
+    approaches: int = 0  # paths toward the goal begun on this request (1 + the tries again)
     final_error: float | None = None  # m, site to its goal when it let go / gave up
     final_angle_error: float | None = None  # rad, orientation to the goal's, likewise
     force: FloatArray | None = None  # N, the force applied in the last step (world)
@@ -150,7 +180,13 @@ class SimulatedOperator:
         self._present = present
         self._start = np.zeros(3)
         self._start_rotation = np.eye(3)
-        self._duration = 1.0
+        self._duration = 1.0  # s, of the whole path
+        self._first = 1.0  # s, of its first segment
+        self._via = False  # whether it passes through the approach point
+        self._path_start = 0.0  # s, when the current path began
+        self._turn = 0.0  # rad about the stem, of the approach being tried
+        self._tries = 0  # approaches tried again after a stuck one
+        self._progress: tuple[float, float] | None = None  # (s, m): last progress, its error
         self._body = -1
         self._site = -1
         self._site_offset = np.zeros(3)  # the guided site in the TCP frame
@@ -181,6 +217,7 @@ class SimulatedOperator:
         tcp = self._model.site(f"{arm}_tcp").id
         self._site_offset = self._model.site_pos[self._site] - self._model.site_pos[tcp]
         self._tremor_state[:] = 0.0
+        self._turn, self._tries = 0.0, 0
         return True
 
     def cancel(self) -> None:
@@ -207,25 +244,56 @@ class SimulatedOperator:
     def _goal(self) -> tuple[FloatArray, FloatArray]:
         """The guided site's goal position and the gripper's goal rotation (world)."""
         position, rotation = self._cut_pose_of(self.status.bunch)  # type: ignore[arg-type]
+        if self._turn != 0.0:  # the same grip on the stem, approached from another side
+            stem = position - GRIP_DEPTH * rotation[:, 0]
+            turn = rotation_exp(self._turn * rotation[:, 2])
+            position, rotation = stem + turn @ (position - stem), turn @ rotation
         return position + rotation @ self._site_offset, rotation
 
     def _start_guiding(self, t: float, site_pos: FloatArray, rotation: FloatArray) -> None:
+        """Start a path from the tool's pose (the first, or one tried again)."""
         st = self.status
-        st.state = GUIDING
-        st.started_at = t
+        if st.state != GUIDING:
+            st.state = GUIDING
+            st.started_at = t
+        self._path_start = t
+        self._progress = None
+        st.approaches += 1
         self._start = site_pos
         self._start_rotation = rotation.copy()
         self._push[:] = 0.0
-        goal, _ = self._goal()
-        distance = float(np.linalg.norm(goal - site_pos))
-        self._duration = max(self.config.min_duration, distance / self.config.mean_speed)
+        cfg = self.config
+        goal, rotation_goal = self._goal()
+        waypoint = self._waypoint(goal, rotation_goal)
+        self._via = cfg.approach_distance > 0.0 and \
+            float(np.linalg.norm(waypoint - site_pos)) > APPROACH_SKIP
+        first = waypoint if self._via else goal
+        self._first = max(cfg.min_duration, float(np.linalg.norm(first - site_pos))
+                          / cfg.mean_speed)
+        second = max(0.5 * cfg.min_duration, cfg.approach_distance / cfg.mean_speed)
+        self._duration = self._first + (second if self._via else 0.0)
+
+    def _waypoint(self, goal: FloatArray, goal_rotation: FloatArray) -> FloatArray:
+        """The approach point in front of the (live) goal."""
+        return goal - self.config.approach_distance * goal_rotation[:, 0]
+
+    def _hand_position(self, goal: FloatArray, goal_rotation: FloatArray, elapsed: float
+                       ) -> tuple[FloatArray, FloatArray]:
+        """The hand's position and velocity on its path (see the module docstring)."""
+        if not self._via:
+            return minimum_jerk(self._start, goal, self._first, elapsed)
+        waypoint = self._waypoint(goal, goal_rotation)
+        if elapsed < self._first:
+            return minimum_jerk(self._start, waypoint, self._first, elapsed)
+        return minimum_jerk(waypoint, goal, self._duration - self._first,
+                            elapsed - self._first)
 
     def _hand_rotation(self, goal: FloatArray, elapsed: float
                        ) -> tuple[FloatArray, FloatArray]:
         """The hand's rotation on its minimum-jerk path to ``goal`` and its angular velocity
-        (world)."""
+        (world): turned on the first segment."""
         turn = rotation_log(goal @ self._start_rotation.T)  # world-frame rotation vector
-        share, rate = minimum_jerk(np.zeros(3), turn, self._duration, elapsed)
+        share, rate = minimum_jerk(np.zeros(3), turn, self._first, elapsed)
         return rotation_exp(share) @ self._start_rotation, rate
 
     def apply(self, data: mujoco.MjData) -> bool:
@@ -244,19 +312,26 @@ class SimulatedOperator:
                 return False
             self._start_guiding(t, site_pos, rotation)
         goal, goal_rotation = self._goal()
-        elapsed = t - (st.started_at or t)
+        elapsed = 0.0 if st.started_at is None else t - st.started_at
         error = float(np.linalg.norm(goal - site_pos))
+        if t - self._path_start >= self._duration and self._stuck(t, error):
+            self._turn = RETRY_TURNS[self._tries]
+            self._tries += 1
+            self._start_guiding(t, site_pos, rotation)
+            goal, goal_rotation = self._goal()
+            error = float(np.linalg.norm(goal - site_pos))
+        on_path = t - self._path_start
         turn = rotation_log(goal_rotation @ rotation.T)
         angle_error = float(np.linalg.norm(turn))
-        if (elapsed >= self._duration and error <= cfg.tolerance
+        if (on_path >= self._duration and error <= cfg.tolerance
                 and angle_error <= cfg.angle_tolerance):
             self._let_go(t, error, angle_error, RELEASED)
             return False
         if elapsed > cfg.patience:
             self._let_go(t, error, angle_error, GAVE_UP)
             return False
-        hand, hand_vel = minimum_jerk(self._start, goal, self._duration, elapsed)
-        hand_rotation, hand_rate = self._hand_rotation(goal_rotation, elapsed)
+        hand, hand_vel = self._hand_position(goal, goal_rotation, on_path)
+        hand_rotation, hand_rate = self._hand_rotation(goal_rotation, on_path)
         # The site's velocity and the body's angular velocity (world).
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(self._model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, vel, 0)
@@ -266,7 +341,7 @@ class SimulatedOperator:
         if norm > cfg.max_force:
             force *= cfg.max_force / norm
             norm = cfg.max_force
-        if elapsed >= self._duration:
+        if on_path >= self._duration:
             self._persist(goal - site_pos, turn, dt)
         force += self._push[:3]
         torque = (cfg.rotational_stiffness * rotation_log(hand_rotation @ rotation.T)
@@ -282,6 +357,15 @@ class SimulatedOperator:
         st.effort += norm * dt
         st.peak_force = max(st.peak_force, norm)
         return True
+
+    def _stuck(self, t: float, error: float) -> bool:
+        """Whether the tool has made no progress toward the goal for STUCK_TIME (and another
+        approach is left to try)."""
+        if self._progress is None or error < self._progress[1] - PROGRESS:
+            self._progress = (t, error)
+            return False
+        return (t - self._progress[0] >= STUCK_TIME and error > self.config.tolerance
+                and self._tries < len(RETRY_TURNS))
 
     def _persist(self, error: FloatArray, turn: FloatArray, dt: float) -> None:
         """Integrate the errors into the extra push, each part within its limit."""

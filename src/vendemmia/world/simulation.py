@@ -54,11 +54,11 @@ from vendemmia.robot.farming_robot import (
     TOOL_MARGIN_MAX,
     farming_robot_description,
 )
-from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
 from vendemmia.world.cameras import CameraRenderer
 from vendemmia.world.depth_noise import DepthNoiseModel
+from vendemmia.world.grip_point import grip_pose
 from vendemmia.world.ground_truth import GroundTruth, extract_ground_truth, peduncle_points
 from vendemmia.world.operator import APPROACHING, GUIDING, OperatorConfig, SimulatedOperator
 from vendemmia.world.readout import Readout
@@ -309,7 +309,7 @@ class VineyardSim:
         self._xfrc_dirty = True
         self.operator = SimulatedOperator(
             m, self.config.operator, self._operator_rng, spec.operator_present,
-            cut_pose_of=self._true_cut_pose,
+            cut_pose_of=self._operator_goal,
         )
         self._operator_state = self.operator.status.state
         self._geom_class, self._geom_bunch = self._classify_geoms()
@@ -393,7 +393,8 @@ class VineyardSim:
         """Ask the operator to help ``arm`` with bunch ``bunch`` (the index the caller's
         perception chose); False if the operator is absent or busy.
 
-        The operator brings the tool to the ``cut_pose`` of that bunch's true cut point.
+        The operator brings the tool to the grip a person chooses on that bunch's true
+        peduncle (``world.grip_point``).
 
         Raises:
             InputError: an unknown arm; ``bunch`` not an int, out of range, negative, or a
@@ -798,13 +799,11 @@ class VineyardSim:
         direction /= max(float(np.linalg.norm(direction)), 1e-12)
         return pts[0] + CUT_BELOW_CANE * direction
 
-    def _true_cut_pose(self, index: int) -> tuple[FloatArray, FloatArray]:
-        """The TCP pose (position, rotation) that grasps bunch ``index``'s peduncle with the
-        blade on its true cut point, approached horizontally from the robot's torso."""
+    def _operator_goal(self, index: int) -> tuple[FloatArray, FloatArray]:
+        """Where the operator brings the TCP for bunch ``index``: the grip a person chooses on
+        its peduncle (``world.grip_point``), approached horizontally from the robot's torso."""
         pts = peduncle_points(self.model, self.data, self.spec.bunches[index].name)
-        point = self._cut_point(index)
-        torso = self.data.xpos[self._torso_body]
-        return cut_pose(point, pts[0] - pts[1], horizontal_approach(point, torso))
+        return grip_pose(pts, self.data.xpos[self._torso_body], self.config.operator.grip_drop)
 
     def ground_truth(self) -> GroundTruth:
         """The true state of every bunch (for evaluation only)."""

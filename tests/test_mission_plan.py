@@ -1,0 +1,41 @@
+"""Where the harvest puts the tool: the grasp moved down the stem, clear of the cane and of the
+berries."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vendemmia.mission import plan
+from vendemmia.robot.farming_robot import BLADE_OFFSET, JAW_HALF_HEIGHT
+
+
+def _grasp(cut_point):
+    return plan.grasp_pose(cut_point, np.array([1.0, 0.0, 0.0]))
+
+
+def test_the_grasp_goes_the_whole_clearance_down_a_long_stem():
+    cut = np.array([0.8, 0.0, 1.40])
+    grasp = _grasp(cut)
+    top = cut - np.array([0.0, 0.0, 0.07])  # berries begin 7 cm below the cut point
+    drop = plan.stem_drop(grasp, top, 0.018, 0.01)
+    assert drop == pytest.approx(0.018)
+    lowered = plan.down_the_stem(grasp, drop)
+    np.testing.assert_allclose(lowered.position, grasp.position - [0.0, 0.0, 0.018])
+    np.testing.assert_allclose(lowered.rotation, grasp.rotation)
+
+
+def test_on_a_short_stem_the_fingers_stay_above_the_berries():
+    cut = np.array([0.8, 0.0, 1.40])
+    grasp = _grasp(cut)
+    top = cut - np.array([0.0, 0.0, 0.045])
+    drop = plan.stem_drop(grasp, top, 0.018, 0.01)
+    assert 0.0 <= drop < 0.018
+    lowest = grasp.position[2] - drop - JAW_HALF_HEIGHT  # the fingers' lower edge
+    assert lowest == pytest.approx(top[2] + 0.01)
+    assert grasp.position[2] == pytest.approx(cut[2] - BLADE_OFFSET)
+
+
+def test_no_room_means_no_drop_never_a_rise():
+    cut = np.array([0.8, 0.0, 1.40])
+    assert plan.stem_drop(_grasp(cut), cut, 0.018, 0.01) == 0.0
