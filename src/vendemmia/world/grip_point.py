@@ -4,9 +4,9 @@ The shoot a bunch hangs from runs on past the peduncle's junction, about a centi
 the peduncle and diverging from it slowly: fingers closed just below the junction often meet
 it and stop short. Lower down, the berries begin at the rachis top. A person guiding the tool
 sees both: the blades go ``drop`` (``OperatorConfig.grip_drop``) below the true cut point
-(CUT_BELOW_CANE below the junction), unless that would bring the fingers' lower edge (JAW_HALF_HEIGHT below the TCP)
-within :data:`BERRY_MARGIN` of the rachis top (L below the junction, L the peduncle's length
-along it); never above the cut point.
+(CUT_BELOW_CANE below the junction), unless that would bring the fingers' lower edge
+(JAW_HALF_HEIGHT below the TCP) within :data:`BERRY_MARGIN` of the rachis top (L below the
+junction, L the peduncle's length along it); never above the cut point.
 """
 
 from __future__ import annotations

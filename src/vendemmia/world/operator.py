@@ -20,17 +20,17 @@ pose's approach axis (unless the tool starts within 2 cm of it): start → appro
 segment over ``max(min_duration, length / mean_speed)`` seconds (the second at least
 ``min_duration / 2``), the rotation turned to the goal's on the first, by the same
 minimum-jerk profile on the rotation angle. After that the hand tracks the (live) goal and,
-like a person who finds the tool held back
-(a cane pressing on it), pushes harder the longer it stays off: the springs' errors are
-integrated at the rate ``persistence`` (1/s) into the force and torque (within their
-limits). A person who finds the tool stuck (no :data:`PROGRESS` closer to the goal in
-:data:`STUCK_TIME` seconds after the path has ended: the gripper pinned against a shoot
-across the way, the push and the shoot's reaction cancelling on the wrist) brings it back out
-and in again with the approach turned about the stem, by each of :data:`RETRY_TURNS` in
-turn (the stem stays where it is, the tool comes from another side). The wrench is applied at the guided site on the gripper body. The operator lets go
-as soon as the site is within ``tolerance`` of its goal and the gripper within
-``angle_tolerance`` of the goal orientation after the path has ended (and then applies
-nothing), or gives up after ``patience`` seconds of guiding.
+like a person who finds the tool held back (a cane pressing on it), pushes harder the longer
+it stays off: the springs' errors are integrated at the rate ``persistence`` (1/s) into the
+force and torque (within their limits). A person who finds the tool stuck (no
+:data:`PROGRESS` closer to the goal in :data:`STUCK_TIME` seconds after the path has ended:
+the gripper pinned against a shoot across the way, the push and the shoot's reaction
+cancelling on the wrist) brings it back out and in again with the approach turned about the
+stem, by each of :data:`RETRY_TURNS` in turn (the stem stays where it is, the tool comes
+from another side). The wrench is applied at the guided site on the gripper body. The
+operator lets go as soon as the site is within ``tolerance`` of its goal and the gripper
+within ``angle_tolerance`` of the goal orientation after the path has ended (and then
+applies nothing), or gives up after ``patience`` seconds of guiding.
 
 States: ``idle`` → ``approaching`` (reaction delay) → ``guiding`` → ``released`` or
 ``gave_up``; ``absent`` if the operator never comes (scenario ``absent``). The effort is
