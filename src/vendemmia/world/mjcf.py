@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from vendemmia.robot.farming_robot import (
@@ -43,6 +44,14 @@ from vendemmia.robot.farming_robot import (
     COLLIDE_PLANT,
     COLLIDE_STRUCTURE,
     farming_robot_mjcf,
+)
+from vendemmia.world.look import SceneLook
+from vendemmia.world.look_mjcf import (
+    assets,
+    bunch_look_xml,
+    ground_asset,
+    ground_half_size,
+    row_xml,
 )
 from vendemmia.world.scenario import BunchSpec, SceneSpec
 
@@ -80,8 +89,10 @@ def _yaw_quat(yaw: float) -> str:
     return _v([math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)])
 
 
-def _bunch_xml(b: BunchSpec) -> str:
-    """The bunch's free body with its peduncle chain as children, pointing up to the cane."""
+def _bunch_xml(b: BunchSpec, look: SceneLook | None = None) -> str:
+    """The bunch's free body with its peduncle chain as children, pointing up to the cane.
+    With a ``look``, the physical berries (which carry the mass) are never drawn and the
+    look's berries and stalks (mass 0, no contact) are drawn instead."""
     seg = b.peduncle_length / PEDUNCLE_SEGMENTS
     berry_mass = (1.0 - RACHIS_MASS_FRACTION) * b.mass / len(b.berry_radii)
     n = b.name
@@ -93,13 +104,16 @@ def _bunch_xml(b: BunchSpec) -> str:
         f' size="0.0035" mass="{RACHIS_MASS_FRACTION * b.mass:.6g}" group="{GROUP_BUNCH}"'
         f' rgba="{_rgba(b.peduncle_color * 0.9)}" contype="0" conaffinity="0"/>',
     ]
+    berry_group = GROUP_BUNCH if look is None else GROUP_PROXY
     for k, (p, r, c) in enumerate(zip(b.berry_positions, b.berry_radii, b.berry_colors,
                                       strict=True)):
         lines.append(
             f'  <geom name="{n}_berry{k}" type="sphere" pos="{_v(p)}" size="{r:.5f}"'
-            f' mass="{berry_mass:.6g}" rgba="{_rgba(c)}" group="{GROUP_BUNCH}" contype="0"'
+            f' mass="{berry_mass:.6g}" rgba="{_rgba(c)}" group="{berry_group}" contype="0"'
             f' conaffinity="0"/>'
         )
+    if look is not None:
+        lines.extend(bunch_look_xml(b, look))
     extent = np.linalg.norm(b.berry_positions[:, :2], axis=1) + b.berry_radii
     proxy_r = float(np.clip(0.8 * np.median(extent), 0.02, 0.08))
     z_top = float(np.max(b.berry_positions[:, 2])) - proxy_r * 0.5
@@ -193,12 +207,28 @@ def _world_sensors(sensors: str) -> str:
 
 
 def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
-    """The full MJCF of ``spec`` with the robot; ``offscreen`` is the largest render size."""
+    """The full MJCF of ``spec`` with the robot; ``offscreen`` is the largest render size.
+    A scene with a look names files: compile it with :func:`scene_model`."""
+    return scene_xml_and_assets(spec, offscreen)[0]
+
+
+def scene_model(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> mujoco.MjModel:
+    """The compiled model of ``spec`` (its look's meshes and textures as in-memory files)."""
+    xml, files = scene_xml_and_assets(spec, offscreen)
+    return mujoco.MjModel.from_xml_string(xml, files)
+
+
+def scene_xml_and_assets(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)
+                         ) -> tuple[str, dict[str, bytes]]:
+    """The full MJCF of ``spec`` and the files it names (bytes by name)."""
     robot = farming_robot_mjcf()
+    look_assets, files, look_leaves = assets(spec)
     light = spec.lighting
     world: list[str] = []
+    half = ground_half_size(spec)
     world.append(
-        f'<geom name="ground" type="plane" size="6 6 0.1" material="ground" {_STRUCTURE}'
+        f'<geom name="ground" type="plane" size="{half:g} {half:g} 0.1"'
+        f' material="ground" {_STRUCTURE}'
         f' group="{GROUP_STRUCTURE}" friction="1 0.01 0.001"/>'
     )
     world.append(
@@ -228,15 +258,17 @@ def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
         ))
     # The leaves on a static body of their own too: on the world body (with the ground) the
     # collision pipeline would go through them on every step although they never collide.
-    world.append(_static("foliage", "".join(
+    world.append(_static("foliage", look_leaves if spec.look is not None else "".join(
         f'<geom name="leaf{k}" type="ellipsoid" pos="{_v(leaf.center)}"'
         f' quat="{_v(leaf.quat)}" size="{_v(leaf.radii)}" rgba="{_rgba(leaf.color)}"'
         f' contype="0" conaffinity="0" group="{GROUP_LEAF}"/>'
         for k, leaf in enumerate(spec.leaves))))
+    if spec.look is not None:
+        world.extend(row_xml(spec))
     world.append(_static("crate", _crate_xml(spec)))
     world.append(robot.body)
     for b in spec.bunches:
-        world.append(_bunch_xml(b))
+        world.append(_bunch_xml(b, spec.look))
 
     equalities = []
     for b in spec.bunches:
@@ -257,7 +289,7 @@ def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
             )
 
     w, h = offscreen
-    g = light.ground_color
+    sky_top, sky_bottom = sky_colours(spec)
     return f"""<mujoco model="vineyard_{spec.scenario.value}_{spec.seed}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="pyramidal" solver="PGS"
@@ -273,11 +305,10 @@ def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
     <headlight ambient="0 0 0" diffuse="{_v([light.headlight] * 3)}" specular="0 0 0"/>
   </visual>
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="{_v(light.sky_top)}"
-             rgb2="{_v(light.sky_bottom)}" width="64" height="64"/>
-    <texture name="ground" type="2d" builtin="checker" rgb1="{_v(g)}" rgb2="{_v(g * 0.88)}"
-             width="64" height="64"/>
-    <material name="ground" texture="ground" texrepeat="24 24" reflectance="0"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="{_v(sky_top)}"
+             rgb2="{_v(sky_bottom)}" width="64" height="64"/>
+    {ground_asset(spec)}
+    {look_assets}
   </asset>
   <default>{robot.defaults}</default>
   <worldbody>
@@ -288,4 +319,11 @@ def scene_xml(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480)) -> str:
   <equality>
     {chr(10).join("    " + e for e in equalities)}
   </equality>
-</mujoco>"""
+</mujoco>""", files
+
+
+def sky_colours(spec: SceneSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(top, bottom) RGB of the scene's sky gradient (its look's if it has one)."""
+    if spec.look is not None:
+        return spec.look.sky_top, spec.look.sky_bottom
+    return spec.lighting.sky_top, spec.lighting.sky_bottom

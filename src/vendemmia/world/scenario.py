@@ -33,11 +33,15 @@ import itertools
 import math
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vendemmia.errors import InputError
 from vendemmia.validation import FloatArray
+
+if TYPE_CHECKING:
+    from vendemmia.world.look import SceneLook
 
 
 class Scenario(StrEnum):
@@ -252,6 +256,9 @@ class SceneSpec:
         container: the harvest crate.
         lighting: light and colours.
         operator_present: False for ``absent``: the simulated operator never comes.
+        look: what the scene looks like beyond its physics (:mod:`vendemmia.world.look`,
+            drawn from a generator of its own); None draws the schematic look (spheres,
+            disc leaves, a checkered ground).
     """
 
     scenario: Scenario
@@ -267,6 +274,7 @@ class SceneSpec:
     lighting: LightingSpec
     operator_present: bool = True
     notes: dict[str, float] = field(default_factory=dict)
+    look: SceneLook | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -652,7 +660,12 @@ def generate_scene(scenario: Scenario | str, seed: int) -> SceneSpec:
         ground_color=np.array([0.42, 0.36, 0.26]) * rng.uniform(0.85, 1.1),
     )
 
+    # The look last, from its own generator: the scene's physics above is unchanged by it.
+    from vendemmia.world.look import look_rng, make_scene_look
+
+    look = make_scene_look(look_rng(sc.value, seed), row_x, tuple(bunches), clear)
     return SceneSpec(
+        look=look,
         scenario=sc,
         seed=seed,
         row_x=row_x,

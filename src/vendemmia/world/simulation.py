@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 import mujoco
@@ -145,6 +145,9 @@ class WorldConfig:
         break_force: N, the pull on a peduncle that tears it (``BREAK_FORCE``), in (0, 1000].
         settle_speed: m/s below which a free bunch counts as at rest, in (0, 1];
             ``settle_time`` s it must stay so, in (0, 2].
+        vineyard_look: draw the scene's look (``world/look.py``: bunches of 80–150 berries,
+            lobed leaves, canopy, trunks, textured ground, randomised sky and exposure); False
+            draws the schematic one. The physics is the same either way.
 
     Raises:
         InputError: naming the field that is of the wrong type, not finite or out of range.
@@ -160,8 +163,12 @@ class WorldConfig:
     break_force: float = BREAK_FORCE
     settle_speed: float = 0.05
     settle_time: float = 0.3
+    vineyard_look: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.vineyard_look, bool):
+            raise InputError("vineyard_look", "expected a bool, got "
+                             f"{type(self.vineyard_look).__name__}")
         for name, kind in (("wrist_sensor", WristSensorConfig), ("depth_noise", DepthNoiseModel),
                            ("operator", OperatorConfig)):
             if not isinstance(getattr(self, name), kind):
@@ -223,6 +230,8 @@ class VineyardSim:
         """Build the scene of ``scenario`` for ``seed``; the robot at its nominal posture
         (or at ``q0``, (21,)), everything at rest. Returns the initial state."""
         spec = generate_scene(scenario, seed)
+        if not self.config.vineyard_look:
+            spec = replace(spec, look=None)
         self._build(spec)
         if q0 is not None:
             self.set_joint_positions(q0)
@@ -233,7 +242,7 @@ class VineyardSim:
             self._renderer.close()
             self._renderer = None
         self.spec = spec
-        self.model = mujoco.MjModel.from_xml_string(mjcf.scene_xml(spec))
+        self.model = mjcf.scene_model(spec)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetData(self.model, self.data)
         m = self.model
@@ -815,8 +824,7 @@ class VineyardSim:
 
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
-            light = self.spec.lighting
-            self._renderer = CameraRenderer(self.model, sky=(light.sky_top, light.sky_bottom),
+            self._renderer = CameraRenderer(self.model, sky=mjcf.sky_colours(self.spec),
                                             ground="ground")
         return self._renderer
 
