@@ -372,3 +372,27 @@ def finish_rgbd_into(
                 for c in range(3):
                     value = sky_base[c] + sky_slope[c] * sin_e[j] + 0.5
                     row_out[j, c] = np.uint8(min(255.0, max(0.0, value)))
+
+
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def expose_into(rgb: NDArray[np.uint8], lut: NDArray[np.uint8]) -> None:
+    """The camera's exposure, in place: each channel ``c`` of ``rgb`` (H, W, 3) through its
+    table ``lut[c]`` (3, 256)."""
+    h, w = rgb.shape[0], rgb.shape[1]
+    for i in nb.prange(h):
+        for j in range(w):
+            for c in range(3):
+                rgb[i, j, c] = lut[c, rgb[i, j, c]]
+
+
+def exposure_table(gain: ArrayLike) -> NDArray[np.uint8]:
+    """(3, 256) tables of a per-channel ``gain`` (3,) > 0, with a soft shoulder near white
+    (values above 200 are compressed instead of clipped)."""
+    g = np.asarray(gain, dtype=np.float64).reshape(3)
+    if not np.all(np.isfinite(g)) or np.any(g <= 0.0):
+        raise ConfigurationError(f"exposure: gains must be finite and > 0, got {g}")
+    x = np.arange(256, dtype=np.float64)[None, :] * g[:, None]
+    knee = 200.0
+    over = np.maximum(x - knee, 0.0)
+    y = np.where(x > knee, knee + (255.0 - knee) * (1.0 - np.exp(-over / (255.0 - knee))), x)
+    return np.clip(y + 0.5, 0.0, 255.0).astype(np.uint8)

@@ -33,7 +33,13 @@ from numpy.typing import ArrayLike, NDArray
 from vendemmia.camera import CameraIntrinsics
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.validation import FloatArray
-from vendemmia.world.background import PaintedGround, SkyGradient, finish_rgbd_into
+from vendemmia.world.background import (
+    PaintedGround,
+    SkyGradient,
+    expose_into,
+    exposure_table,
+    finish_rgbd_into,
+)
 
 # MuJoCo cameras look along their −z with y up; the optical frame looks along +z with y down.
 MJ_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
@@ -81,10 +87,15 @@ class CameraRenderer:
     def __init__(self, model: mujoco.MjModel, max_geom: int = 4000,
                  hidden_groups: tuple[int, ...] = (1,),
                  sky: tuple[ArrayLike, ArrayLike] | None = None,
-                 ground: str | None = None) -> None:
+                 ground: str | None = None, exposure: ArrayLike | None = None,
+                 shadows: bool = False) -> None:
         """``sky``: (top, bottom) RGB in [0, 1] of the model's gradient sky box, to paint the
         sky instead of rendering it; ``ground``: the name of a textured plane geom to paint
-        instead of rendering it (see the module docstring). None renders them."""
+        instead of rendering it (see the module docstring). None renders them.
+        ``exposure``: (3,) per-channel gain of the colour images (None: 1);
+        ``shadows``: draw the shadows of the model's lights that cast them."""
+        self._exposure = None if exposure is None else exposure_table(exposure)
+        self._shadows = bool(shadows)
         self._targets: dict[tuple[int, int], _Target] = {}  # first: close() must work
         self._model = model
         self._hidden = tuple(hidden_groups)
@@ -194,7 +205,7 @@ class CameraRenderer:
             self._collapse_ground(self._ground.geom)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segmentation
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self._shadows and not segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = not segmentation and self._sky is None
 
@@ -249,6 +260,8 @@ class CameraRenderer:
             _NO_TEXTURE if ground is None else ground.texture,
             light, towards, shine, shininess, rgb, z,
         )
+        if self._exposure is not None:
+            expose_into(rgb, self._exposure)
         return rgb, z
 
     def render_segmentation(

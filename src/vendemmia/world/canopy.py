@@ -30,7 +30,7 @@ from vendemmia.validation import FloatArray
 from vendemmia.world.meshes import IntArray
 from vendemmia.world.textures import LEAF_VEINS
 
-OUTLINE_POINTS = 48
+OUTLINE_POINTS = 36
 LEAF_GAP = 0.0008  # m between the two faces
 LEAF_TONES = 4  # colour groups of the leaves (one mesh per group and face)
 

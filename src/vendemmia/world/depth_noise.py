@@ -15,20 +15,31 @@ Applied in this order, every random draw from the caller's ``numpy.random.Genera
    pixel is dropped with probability ``edge_drop``; of the edge pixels kept, a fraction
    ``flying_fraction`` become *flying pixels*, their depth drawn uniformly between the two
    sides of the jump;
-3. thin structures (foreground narrower than ``thin_width_px`` pixels, horizontally or
-   vertically, against a farther background) are dropped with probability ``thin_drop``;
-4. Gaussian noise of standard deviation σ(z) on every remaining pixel;
-5. random dropout of a fraction ``dropout`` of the pixels;
-6. quantisation to ``depth_unit`` (the D435's 1 mm depth unit; 0 disables it).
+3. thin structures: foreground narrower than ``thin_width_px`` pixels *of the depth imager*
+   (horizontally or vertically, against a farther background), which stereo matching over
+   its correlation window cannot resolve: dropped with probability ``thin_drop``, decided
+   per 2×2 block (holes, not salt-and-pepper), and of the rest a fraction ``thin_smear``
+   smeared, their depth drawn between the structure's and the background's. Given the
+   image's focal length (``apply(..., fx=...)``) the width is converted to the image's
+   pixels (``focal_px`` is the imager's): a 7 mm stem at 0.8 m is 3.7 imager pixels, under
+   the default 8;
+4. specular highlights (pixels given by the caller, e.g. near-white ones on waxy berries):
+   dropped with probability ``specular_drop`` (the projector's pattern is lost in the glare);
+5. Gaussian noise of standard deviation σ(z) on every remaining pixel, spatially correlated:
+   a share ``correlated_share`` of its variance is a smooth field (unit Gaussians on a grid
+   of ``correlation_px`` pixels, bilinearly interpolated and normalised back to unit
+   variance), the rest independent per pixel, as a stereo depth map's error is correlated
+   over its matching window;
+6. random dropout of a fraction ``dropout`` of the pixels;
+7. quantisation to ``depth_unit`` (the D435's 1 mm depth unit; 0 disables it).
 
 Random numbers come from long fixed tables of Gaussian and uniform samples read from an offset
 drawn from the caller's Generator (fast, and still deterministic given the Generator).
-A pixel's noise is independent of its neighbours (the real camera's error is partly
-spatially correlated; ignoring that is conservative for averaging-based estimators).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -53,8 +64,12 @@ class DepthNoiseModel:
     edge_jump_rel: float = 0.03
     edge_drop: float = 0.5
     flying_fraction: float = 0.3
-    thin_width_px: int = 3
-    thin_drop: float = 0.7
+    thin_width_px: int = 8
+    thin_drop: float = 0.85
+    thin_smear: float = 0.5
+    specular_drop: float = 0.8
+    correlated_share: float = 0.7
+    correlation_px: int = 8
     dropout: float = 0.005
     depth_unit: float = 0.001
 
@@ -63,7 +78,8 @@ class DepthNoiseModel:
             as_positive(name, getattr(self, name))
         if self.max_range <= self.min_range:
             raise InputError("max_range", "must be larger than min_range")
-        for name in ("edge_drop", "flying_fraction", "thin_drop", "dropout"):
+        for name in ("edge_drop", "flying_fraction", "thin_drop", "thin_smear",
+                     "specular_drop", "correlated_share", "dropout"):
             value = float(getattr(self, name))
             if not 0.0 <= value <= 1.0:
                 raise InputError(name, f"must be in [0, 1], got {value!r}")
@@ -73,6 +89,18 @@ class DepthNoiseModel:
                 raise InputError(name, f"must be finite and >= 0, got {value!r}")
         if int(self.thin_width_px) < 0:
             raise InputError("thin_width_px", "must be >= 0")
+        if int(self.correlation_px) < 1:
+            raise InputError("correlation_px", "must be >= 1")
+
+    def image_thin_width(self, fx: float | None) -> int:
+        """``thin_width_px`` in the pixels of an image of focal length ``fx`` (px; None: the
+        imager's own)."""
+        if fx is None:
+            return int(self.thin_width_px)
+        value = float(fx)
+        if not np.isfinite(value) or value <= 0.0:
+            raise InputError("fx", f"must be finite and > 0, got {fx!r}")
+        return math.ceil(self.thin_width_px * value / self.focal_px)
 
     def sigma(self, z: NDArray[np.floating] | float) -> NDArray[np.float64]:
         """RMS depth error (m) at z-depth ``z`` (m), without quantisation."""
@@ -87,52 +115,72 @@ class DepthNoiseModel:
     # ----------------------------------------------------------------------------------------
 
     def masks(
-        self, depth: NDArray[np.floating]
+        self, depth: NDArray[np.floating], fx: float | None = None
     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float32]]:
         """Deterministic part of the model: (in_range, edge, thin, depth across the jump).
 
         ``edge``: a 4-neighbour differs by more than the jump threshold; ``thin``: within
-        ``thin_width_px`` pixels on *both* sides (left and right, or up and down) the scene is
-        farther by more than the threshold. Depths are metric z (m); the last array holds,
+        ``thin_width_px`` imager pixels (converted with ``fx``, see :meth:`image_thin_width`)
+        on *both* sides (left and right, or up and down) the scene is farther by more than
+        the threshold. Depths are metric z (m); the last array holds,
         on edge pixels, the depth (m, at most ``max_range``) on the other side of the jump.
 
         Raises:
             InputError: ``depth`` is not a 2-D image or holds NaN or an infinity.
         """
         z = _plain_image(depth)
+        width = self.image_thin_width(fx)
         valid = np.empty(z.shape, dtype=np.bool_)
         edge = np.empty(z.shape, dtype=np.bool_)
         thin = np.empty(z.shape, dtype=np.bool_)
         other = np.empty(z.shape, dtype=np.float32)
-        zf = np.empty(_padded_shape(z.shape, int(self.thin_width_px)), dtype=np.float32)
-        if not _classify(z, *self._thresholds(), zf, valid, edge, thin, other):
+        behind = np.empty(z.shape, dtype=np.float32)
+        zf = np.empty(_padded_shape(z.shape, width), dtype=np.float32)
+        if not _classify(z, *self._thresholds(width), zf, valid, edge, thin, other, behind):
             raise InputError("depth", "contains NaN or Inf")
         return valid, edge, thin, other
 
-    def _thresholds(self) -> tuple[float, float, float, float, int]:
-        return (self.min_range, self.max_range, self.edge_jump, self.edge_jump_rel,
-                int(self.thin_width_px))
+    def _thresholds(self, width: int) -> tuple[float, float, float, float, int]:
+        return (self.min_range, self.max_range, self.edge_jump, self.edge_jump_rel, width)
 
     def apply(
-        self, depth: NDArray[np.floating], rng: np.random.Generator
+        self, depth: NDArray[np.floating], rng: np.random.Generator, fx: float | None = None,
+        specular: NDArray[np.bool_] | None = None,
     ) -> NDArray[np.float32]:
-        """Noisy float32 depth (m) from clean metric z-depth ``depth`` (H, W), 0 = invalid."""
+        """Noisy float32 depth (m) from clean metric z-depth ``depth`` (H, W), 0 = invalid.
+
+        ``fx``: the image's focal length (px), to size thin structures in the imager's
+        pixels (None: the image is the imager's); ``specular``: (H, W) bool, pixels of
+        specular highlights (None: none).
+        """
         z = _plain_image(depth)
         if not isinstance(rng, np.random.Generator):
             raise InputError("rng", "expected a numpy.random.Generator")
         h, w = z.shape
+        if specular is None:
+            shiny = _NO_SPECULAR
+        else:
+            shiny = np.ascontiguousarray(specular, dtype=np.bool_)
+            if shiny.shape != z.shape:
+                raise InputError("specular", f"expected shape {z.shape}, got {shiny.shape}")
         uniform, normal = _uniform_table(), _normal_table()
         if h * w > uniform.size:
             raise InputError("depth", f"at most {uniform.size} pixels, got {h * w}")
         start_u = int(rng.integers(0, uniform.size))
         start_g = int(rng.integers(0, normal.size))
-        ws = _Workspace.get(z.shape, int(self.thin_width_px))
-        if not _classify(z, *self._thresholds(), ws.zf, ws.valid, ws.edge, ws.thin, ws.other):
+        start_c = int(rng.integers(0, normal.size))
+        width = self.image_thin_width(fx)
+        ws = _Workspace.get(z.shape, width)
+        if not _classify(z, *self._thresholds(width), ws.zf, ws.valid, ws.edge, ws.thin,
+                         ws.other, ws.behind):
             raise InputError("depth", "contains NaN or Inf")
         out = np.empty_like(z)
         _perturb(
-            z, ws.valid, ws.edge, ws.thin, ws.other, uniform, start_u, normal, start_g,
-            self.edge_drop, (1.0 - self.edge_drop) * self.flying_fraction, self.thin_drop,
+            z, ws.valid, ws.edge, ws.thin, ws.other, ws.behind, shiny, uniform, start_u,
+            normal, start_g, start_c, self.edge_drop,
+            (1.0 - self.edge_drop) * self.flying_fraction, self.thin_drop, self.thin_smear,
+            self.specular_drop, math.sqrt(self.correlated_share),
+            math.sqrt(1.0 - self.correlated_share), int(self.correlation_px),
             self.subpixel / (self.focal_px * self.baseline), self.depth_unit,
             self.min_range, self.max_range, out,
         )
@@ -163,9 +211,12 @@ def _classify(
     z: NDArray[np.float32], min_range: float, max_range: float, edge_jump: float,
     edge_jump_rel: float, thin_width: int, zf: NDArray[np.float32], valid: NDArray[np.bool_],
     edge: NDArray[np.bool_], thin: NDArray[np.bool_], other: NDArray[np.float32],
+    behind: NDArray[np.float32],
 ) -> bool:
     """The masks of :meth:`DepthNoiseModel.masks` into ``valid``, ``edge``, ``thin`` and
-    ``other``; ``zf`` is scratch of :func:`_padded_shape`: the depth with invalid pixels at
+    ``other``, and into ``behind`` the background's depth behind a thin pixel (the nearer
+    of its two farther sides, at most ``max_range``); ``zf`` is scratch of
+    :func:`_padded_shape`: the depth with invalid pixels at
     2 ``max_range`` (very far), its borders replicated into the padding so that every
     neighbour is read at a fixed offset (the loops vectorise). Returns False if ``z`` holds a
     NaN or an infinity (the masks are then meaningless)."""
@@ -193,6 +244,9 @@ def _classify(
         zf[i] = zf[pad]
         zf[h + pad + i] = zf[h + pad - 1]
     k = thin_width
+    # The farthest within k pixels, sampled every ``stride`` pixels (a background seen
+    # through a gap narrower than the stride may be missed: thin structures are wider).
+    stride = max(1, k // 6)
     for i in nb.prange(h):
         r = i + pad
         row = zf[r, pad:pad + w]
@@ -211,7 +265,8 @@ def _classify(
         east = row.copy()
         north = row.copy()
         south = row.copy()
-        for d in range(1, k + 1):
+        for d in range(stride, k + stride, stride):
+            d = min(d, k)
             west_d = zf[r, pad - d:pad - d + w]
             east_d = zf[r, pad + d:pad + d + w]
             north_d = zf[r - d, pad:pad + w]
@@ -228,74 +283,108 @@ def _classify(
             ok = valid[i, j]
             edge[i, j] = ok & (near_side | (smallest[j] < centre * shrink - jump))
             other[i, j] = min(largest[j] if near_side else smallest[j], hi_r)
-            thin[i, j] = ok & (k > 0) & (max(min(west[j], east[j]), min(north[j], south[j]))
-                                         > above)
+            back = max(min(west[j], east[j]), min(north[j], south[j]))
+            thin[i, j] = ok & (k > 0) & (back > above)
+            behind[i, j] = min(back, hi_r)
     return bad == 0
 
 
 @nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _perturb(
     z: NDArray[np.float32], valid: NDArray[np.bool_], edge: NDArray[np.bool_],
-    thin: NDArray[np.bool_], other: NDArray[np.float32], uniform: NDArray[np.float32],
-    start_u: int, normal: NDArray[np.float32], start_g: int, edge_drop: float, p_fly: float,
-    thin_drop: float, k: float, depth_unit: float, min_range: float, max_range: float,
-    out: NDArray[np.float32],
+    thin: NDArray[np.bool_], other: NDArray[np.float32], behind: NDArray[np.float32],
+    specular: NDArray[np.bool_], uniform: NDArray[np.float32], start_u: int,
+    normal: NDArray[np.float32], start_g: int, start_c: int, edge_drop: float, p_fly: float,
+    thin_drop: float, thin_smear: float, specular_drop: float, share_c: float,
+    share_i: float, cell: int, k: float, depth_unit: float, min_range: float,
+    max_range: float, out: NDArray[np.float32],
 ) -> None:
-    """Steps 2–4 and 6 of the model (module docstring) per pixel, one uniform and one
-    Gaussian sample each, read from the tables from the given offsets."""
+    """Steps 2–5 and 7 of the model (module docstring) per pixel: one uniform and one
+    Gaussian sample each, a uniform per 2×2 block for the thin structures' holes and the
+    correlated field's Gaussians on a grid of ``cell`` pixels, read from the tables from the
+    given offsets. ``specular`` is (H, W) or (1, 1) (none)."""
     h, w = z.shape
     size_u = uniform.shape[0]
     size_g = normal.shape[0]
+    gw = w // cell + 2  # grid nodes per row of the correlated field
+    has_specular = specular.shape[0] == h and specular.shape[1] == w
     drop_edge = np.float32(edge_drop)
     fly_until = np.float32(edge_drop + p_fly)
     fly_scale = np.float32(1.0 / p_fly) if p_fly > 0.0 else np.float32(0.0)
     drop_thin = np.float32(thin_drop)
+    smear_until = np.float32(thin_drop + (1.0 - thin_drop) * thin_smear)
+    smear_scale = (np.float32(1.0 / (smear_until - drop_thin)) if smear_until > drop_thin
+                   else np.float32(0.0))
+    drop_shiny = np.float32(specular_drop)
     gain = np.float32(k)
     unit = np.float32(depth_unit)
     inverse_unit = np.float32(1.0 / depth_unit) if depth_unit > 0.0 else np.float32(0.0)
     lo_r = np.float32(min_range)
     hi_r = np.float32(max_range)
-    for i in nb.prange(h):
-        # This row's samples: contiguous in both tables unless a table wraps inside the row.
-        a0 = (start_u + i * w) % size_u
-        b0 = (start_g + i * w) % size_g
-        if a0 + w <= size_u and b0 + w <= size_g:
-            _perturb_row(z[i], valid[i], edge[i], thin[i], other[i], uniform[a0:a0 + w],
-                         normal[b0:b0 + w], drop_edge, fly_until, fly_scale, drop_thin, gain,
-                         unit, inverse_unit, lo_r, hi_r, out[i])
-        else:
-            u_row = np.empty(w, dtype=np.float32)
-            g_row = np.empty(w, dtype=np.float32)
-            for j in range(w):
-                u_row[j] = uniform[(a0 + j) % size_u]
-                g_row[j] = normal[(b0 + j) % size_g]
-            _perturb_row(z[i], valid[i], edge[i], thin[i], other[i], u_row, g_row, drop_edge,
-                         fly_until, fly_scale, drop_thin, gain, unit, inverse_unit, lo_r, hi_r,
-                         out[i])
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _perturb_row(
-    z: NDArray[np.float32], valid: NDArray[np.bool_], edge: NDArray[np.bool_],
-    thin: NDArray[np.bool_], other: NDArray[np.float32], uniform: NDArray[np.float32],
-    normal: NDArray[np.float32], drop_edge: np.float32, fly_until: np.float32,
-    fly_scale: np.float32, drop_thin: np.float32, gain: np.float32, unit: np.float32,
-    inverse_unit: np.float32, lo_r: np.float32, hi_r: np.float32, out: NDArray[np.float32],
-) -> None:
-    """One row of :func:`_perturb`, branch-free so that it vectorises."""
     quantise = unit > 0.0
-    for j in range(z.shape[0]):
-        u = uniform[j]
-        value = z[j]
-        on_edge = edge[j]
-        dropped = (on_edge & (u < drop_edge)) | (thin[j] & (u < drop_thin))
-        flying = on_edge & (u >= drop_edge) & (u < fly_until)  # between the jump's sides
-        value = value + (other[j] - value) * ((u - drop_edge) * fly_scale) if flying else value
-        value += normal[j] * value * value * gain
-        rounded = np.float32(np.rint(value * inverse_unit)) * unit
-        value = rounded if quantise else value
-        keep = valid[j] & (not dropped) & (lo_r <= value) & (value <= hi_r)
-        out[j] = value if keep else np.float32(0.0)
+    inv_cell = 1.0 / cell
+    for i in nb.prange(h):
+        a0 = start_u + i * w
+        b0 = start_g + i * w
+        block = start_u + 7919 * (i // 2) * (w // 2 + 1)
+        gy = i * inv_cell
+        r0 = int(gy)
+        fy = gy - r0
+        wy0 = 1.0 - fy
+        norm_y = wy0 * wy0 + fy * fy
+        n0 = start_c + r0 * gw
+        n1 = n0 + gw
+        for j in range(w):
+            u = uniform[(a0 + j) % size_u]
+            ub = uniform[(block + j // 2) % size_u]
+            value = z[i, j]
+            on_edge = edge[i, j]
+            on_thin = thin[i, j]
+            shiny = has_specular and specular[i, j]
+            dropped = ((on_edge & (u < drop_edge)) | (on_thin & (ub < drop_thin))
+                       | (shiny & (u < drop_shiny)))
+            flying = on_edge & (u >= drop_edge) & (u < fly_until)  # between the jump's sides
+            if flying:
+                value = value + (other[i, j] - value) * ((u - drop_edge) * fly_scale)
+            elif on_thin & (ub >= drop_thin) & (ub < smear_until):  # matched the background
+                value = value + (behind[i, j] - value) * ((ub - drop_thin) * smear_scale)
+            gx = j * inv_cell
+            c0 = int(gx)
+            fx = gx - c0
+            wx0 = 1.0 - fx
+            field = (wy0 * (wx0 * normal[(n0 + c0) % size_g] + fx * normal[(n0 + c0 + 1) % size_g])
+                     + fy * (wx0 * normal[(n1 + c0) % size_g]
+                             + fx * normal[(n1 + c0 + 1) % size_g]))
+            field /= np.sqrt(norm_y * (wx0 * wx0 + fx * fx))
+            noise = share_c * field + share_i * normal[(b0 + j) % size_g]
+            value += np.float32(noise) * value * value * gain
+            rounded = np.float32(np.rint(value * inverse_unit)) * unit
+            value = rounded if quantise else value
+            keep = valid[i, j] & (not dropped) & (lo_r <= value) & (value <= hi_r)
+            out[i, j] = value if keep else np.float32(0.0)
+
+
+_NO_SPECULAR = np.zeros((1, 1), dtype=np.bool_)
+HIGHLIGHT_LEVEL = 235  # of 255: a pixel whose every channel is this bright is a highlight
+
+
+@nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def _highlights(rgb: NDArray[np.uint8], level: int, out: NDArray[np.bool_]) -> None:
+    h, w = out.shape
+    lv = np.uint8(level)
+    for i in nb.prange(h):
+        for j in range(w):
+            out[i, j] = (rgb[i, j, 0] >= lv) & (rgb[i, j, 1] >= lv) & (rgb[i, j, 2] >= lv)
+
+
+def highlights(rgb: NDArray[np.uint8], level: int = HIGHLIGHT_LEVEL) -> NDArray[np.bool_]:
+    """(H, W) pixels of an (H, W, 3) uint8 image bright in every channel (specular glare)."""
+    img = np.ascontiguousarray(rgb, dtype=np.uint8)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise InputError("rgb", f"expected (H, W, 3), got shape {img.shape}")
+    out = np.empty(img.shape[:2], dtype=np.bool_)
+    _highlights(img, int(level), out)
+    return out
 
 
 class _Workspace:
@@ -311,6 +400,7 @@ class _Workspace:
         self.valid = np.empty(shape, dtype=bool)
         self.edge = np.empty(shape, dtype=bool)
         self.thin = np.empty(shape, dtype=bool)
+        self.behind = np.empty(shape, dtype=np.float32)
 
     @classmethod
     def get(cls, shape: tuple[int, ...], thin_width: int) -> _Workspace:

@@ -129,11 +129,11 @@ def _row(rng: np.random.Generator, row_x: float, bunches: tuple[BunchSpec, ...],
         end = np.array([row_x, side * ROW_HALF_LENGTH, CORDON_HEIGHT + 0.02])
         trunks.append((start, end, 0.022))
     # The next row: foliage blobs and posts, 2.5 m behind.
-    ys = np.arange(-8.0, 8.01, 0.55) + rng.uniform(-0.2, 0.2)
+    ys = np.arange(-8.0, 8.01, 0.8) + rng.uniform(-0.3, 0.3)
     far = np.column_stack([np.full(len(ys), row_x + NEXT_ROW_DISTANCE) + rng.normal(0, 0.08,
                                                                                   len(ys)),
                            ys, 1.4 + rng.normal(0.0, 0.08, len(ys))])
-    far_sizes = np.column_stack([rng.uniform(0.3, 0.45, len(ys)), rng.uniform(0.4, 0.6, len(ys)),
+    far_sizes = np.column_stack([rng.uniform(0.3, 0.45, len(ys)), rng.uniform(0.55, 0.75, len(ys)),
                                  rng.uniform(0.5, 0.7, len(ys))])
     far_posts = np.column_stack([np.full(5, row_x + NEXT_ROW_DISTANCE + 0.05),
                                  np.arange(-8.0, 8.01, 4.0) + rng.uniform(-0.3, 0.3)])

@@ -87,10 +87,11 @@ def ellipsoids(centres: FloatArray, axes: FloatArray, semi: FloatArray,
     return verts.reshape(-1, 3), (faces[None, :, :] + offsets).reshape(-1, 3).astype(np.int32)
 
 
-def tubes(starts: FloatArray, ends: FloatArray, radii: FloatArray, sides: int = 5
-          ) -> tuple[FloatArray, IntArray]:
-    """Closed prisms of ``sides`` sides from ``starts`` (N, 3) to ``ends`` (N, 3), radii (N,)
-    (a stem, a pedicel, a branch): 2·sides vertices and 4·sides − 4 faces each."""
+def tubes(starts: FloatArray, ends: FloatArray, radii: FloatArray, sides: int = 4,
+          caps: bool = False) -> tuple[FloatArray, IntArray]:
+    """Prisms of ``sides`` sides from ``starts`` (N, 3) to ``ends`` (N, 3), radii (N,) (a
+    stem, a pedicel, a branch): 2·sides vertices and 2·sides faces each, + 2·sides − 4 with
+    ``caps`` (open ends are for stalks that end inside a berry or a branch)."""
     a = np.asarray(starts, dtype=float)
     b = np.asarray(ends, dtype=float)
     r = np.asarray(radii, dtype=float)
@@ -106,7 +107,7 @@ def tubes(starts: FloatArray, ends: FloatArray, radii: FloatArray, sides: int = 
     for k in range(sides):
         k2 = (k + 1) % sides
         faces += [(k, k2, sides + k2), (k, sides + k2, sides + k)]
-    for k in range(1, sides - 1):  # caps, as fans
+    for k in range(1, sides - 1) if caps else ():  # caps, as fans
         faces += [(0, k + 1, k), (sides, sides + k, sides + k + 1)]
     f = np.array(faces, dtype=np.int32)
     offsets = (np.arange(len(a), dtype=np.int32) * 2 * sides)[:, None, None]

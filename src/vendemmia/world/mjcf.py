@@ -74,6 +74,7 @@ BUNCH_FRICTION = "0.8 0.02 0.01"
 # bending away from an arm.
 CANE_SOLREF = "0.05 1"
 CANE_SOLIMP = "0.2 0.9 0.03"
+SHADOW_SIZE = 1024  # texels of the sun's shadow map (with the look)
 _STRUCTURE = f'contype="{COLLIDE_STRUCTURE}" conaffinity="{COLLIDE_BUNCH}"'
 
 
@@ -231,10 +232,14 @@ def scene_xml_and_assets(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480
         f' material="ground" {_STRUCTURE}'
         f' group="{GROUP_STRUCTURE}" friction="1 0.01 0.001"/>'
     )
+    # With the look, the sun casts shadows (centred on the fruit zone) and a highlight.
+    shadow = "true" if spec.look is not None else "false"
+    sun_pos = "0.7 0 1.4" if spec.look is not None else "0 0 5"
+    sun_specular = 0.3 if spec.look is not None else 0.05
     world.append(
-        f'<light name="sun" directional="true" castshadow="false" pos="0 0 5"'
+        f'<light name="sun" directional="true" castshadow="{shadow}" pos="{sun_pos}"'
         f' dir="{_v(light.sun_direction)}" diffuse="{_v([light.sun_diffuse] * 3)}"'
-        f' specular="0.05 0.05 0.05" ambient="{_v([light.ambient] * 3)}"/>'
+        f' specular="{_v([sun_specular] * 3)}" ambient="{_v([light.ambient] * 3)}"/>'
     )
     for k, post in enumerate(spec.posts):
         world.append(_static(f"post{k}",
@@ -300,7 +305,8 @@ def scene_xml_and_assets(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480
   <statistic extent="2.0" center="0.5 0 1.0"/>
   <visual>
     <global offwidth="{w}" offheight="{h}"/>
-    <quality offsamples="0" numslices="12" numstacks="6" shadowsize="0"/>
+    <quality offsamples="0" numslices="12" numstacks="6"
+             shadowsize="{SHADOW_SIZE if spec.look is not None else 0}"/>
     <map znear="0.005" zfar="10"/>
     <headlight ambient="0 0 0" diffuse="{_v([light.headlight] * 3)}" specular="0 0 0"/>
   </visual>

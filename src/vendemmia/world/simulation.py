@@ -58,7 +58,7 @@ from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
 from vendemmia.world.cameras import CameraRenderer
-from vendemmia.world.depth_noise import DepthNoiseModel
+from vendemmia.world.depth_noise import DepthNoiseModel, highlights
 from vendemmia.world.ground_truth import GroundTruth, extract_ground_truth, peduncle_points
 from vendemmia.world.operator import APPROACHING, GUIDING, OperatorConfig, SimulatedOperator
 from vendemmia.world.readout import Readout
@@ -824,8 +824,11 @@ class VineyardSim:
 
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
+            look = self.spec.look
             self._renderer = CameraRenderer(self.model, sky=mjcf.sky_colours(self.spec),
-                                            ground="ground")
+                                            ground="ground",
+                                            exposure=None if look is None else look.exposure,
+                                            shadows=look is not None)
         return self._renderer
 
     @staticmethod
@@ -849,7 +852,9 @@ class VineyardSim:
         cam = renderer.camera_id(camera)
         rgb, depth = renderer.render_rgbd(self.data, camera, width, height)
         if noise:
-            depth = self.config.depth_noise.apply(depth, self._depth_rng)
+            depth = self.config.depth_noise.apply(
+                depth, self._depth_rng, fx=renderer.intrinsics(camera, width, height).fx,
+                specular=highlights(rgb))
         return RgbdFrame(
             rgb=rgb,
             depth=depth,
