@@ -10,7 +10,7 @@ import pytest
 from vendemmia.errors import ConfigurationError
 from vendemmia.world.background import PaintedGround, SkyGradient
 from vendemmia.world.cameras import CameraRenderer
-from vendemmia.world.simulation import VineyardSim
+from vendemmia.world.simulation import VineyardSim, WorldConfig
 
 W, H = 160, 120
 
@@ -18,7 +18,9 @@ W, H = 160, 120
 @pytest.fixture(scope="module", params=[("multi", 0), ("visible", 3)])
 def scene(request):
     scenario, seed = request.param
-    sim = VineyardSim(scenario=scenario, seed=seed)
+    # The schematic look: the look's exposure and its next row (which hides most of the sky)
+    # would stand between the two renderings; the painting itself is the same.
+    sim = VineyardSim(WorldConfig(vineyard_look=False), scenario=scenario, seed=seed)
     reference = CameraRenderer(sim.model)  # sky box and ground plane rendered by MuJoCo
     yield sim, reference
     reference.close()

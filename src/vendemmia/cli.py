@@ -7,6 +7,7 @@
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
     vendemmia eval perception [--scenes N] [--seed S] [--json PATH]
+    vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
 from __future__ import annotations
@@ -52,6 +53,24 @@ def _eval_perception(args: argparse.Namespace) -> int:
     figures = evaluate_perception(scenes=args.scenes, seed=args.seed)
     print(format_evaluation(figures))
     _write_json(args.json, figures)
+    return 0
+
+
+def _render_frames(args: argparse.Namespace) -> int:
+    from vendemmia.errors import InputError
+    from vendemmia.mission.plan import OBSERVATION_ARM
+    from vendemmia.world.frames import DEFAULT_SHOTS, write_frames
+
+    shots = list(DEFAULT_SHOTS)
+    if args.shots:
+        try:
+            shots = [(name, int(seed)) for name, seed in
+                     (item.split(":", 1) for item in args.shots.split(","))]
+        except ValueError:
+            raise InputError("shots", f"expected scenario:seed,..., got {args.shots!r}") \
+                from None
+    for path in write_frames(args.out, OBSERVATION_ARM, shots):
+        print(f"wrote {path}")
     return 0
 
 
@@ -211,6 +230,14 @@ def build_parser() -> argparse.ArgumentParser:
     perception.add_argument("--seed", type=int, default=0)
     perception.add_argument("--json", metavar="PATH")
     perception.set_defaults(handler=_eval_perception)
+
+    render = commands.add_parser("render", help="pictures of the simulated cameras")
+    render_kind = render.add_subparsers(dest="kind", required=True)
+    frames = render_kind.add_parser(
+        "frames", help="head-camera RGB and depth PNGs at the observation posture")
+    frames.add_argument("--out", default="docs/frames", metavar="DIR")
+    frames.add_argument("--shots", help="scenario:seed pairs, e.g. visible:0,multi:1")
+    frames.set_defaults(handler=_render_frames)
     return parser
 
 

@@ -173,8 +173,8 @@ def make_bunch_look(rng: np.random.Generator, mass: float, berry_positions: Floa
     base = foot[np.arange(n), nearest]
     direction = centres - base
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
-    fallback = np.column_stack([centres[:, :2], np.zeros(n)])
-    fallback /= np.maximum(np.linalg.norm(fallback, axis=1, keepdims=True), 1e-9)
+    fallback = np.column_stack([centres[:, :2], np.full(n, -0.01)])  # outward and down
+    fallback /= np.linalg.norm(fallback, axis=1, keepdims=True)
     direction = np.where(norm > 1e-6, direction / np.maximum(norm, 1e-9), fallback)
     # The pedicel (and the secondary branch it sits on) ends 0.8 of the way into the berry.
     ends = centres - direction * (0.8 * polar)[:, None]

@@ -148,6 +148,9 @@ class WorldConfig:
         vineyard_look: draw the scene's look (``world/look.py``: bunches of 80–150 berries,
             lobed leaves, canopy, trunks, textured ground, randomised sky and exposure); False
             draws the schematic one. The physics is the same either way.
+        shadows: the cameras draw the sun's shadows (with the look only; the painted ground
+            receives none). Off by default: on the software rasteriser the shadow pass costs
+            more than the RGB-D frame's budget (``docs/world.md``).
 
     Raises:
         InputError: naming the field that is of the wrong type, not finite or out of range.
@@ -164,11 +167,13 @@ class WorldConfig:
     settle_speed: float = 0.05
     settle_time: float = 0.3
     vineyard_look: bool = True
+    shadows: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.vineyard_look, bool):
-            raise InputError("vineyard_look", "expected a bool, got "
-                             f"{type(self.vineyard_look).__name__}")
+        for name in ("vineyard_look", "shadows"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(name, "expected a bool, got "
+                                 f"{type(getattr(self, name)).__name__}")
         for name, kind in (("wrist_sensor", WristSensorConfig), ("depth_noise", DepthNoiseModel),
                            ("operator", OperatorConfig)):
             if not isinstance(getattr(self, name), kind):
@@ -828,7 +833,7 @@ class VineyardSim:
             self._renderer = CameraRenderer(self.model, sky=mjcf.sky_colours(self.spec),
                                             ground="ground",
                                             exposure=None if look is None else look.exposure,
-                                            shadows=look is not None)
+                                            shadows=self.config.shadows and look is not None)
         return self._renderer
 
     @staticmethod
