@@ -52,7 +52,7 @@ def test_berry_count_and_size_from_the_model(scenario: str, seed: int) -> None:
 
 
 def test_the_look_leaves_the_physics_alone() -> None:
-    with_look = VineyardSim(scenario="multi", seed=2)
+    with_look = VineyardSim(WorldConfig.vineyard(), scenario="multi", seed=2)
     plain = VineyardSim(WorldConfig(vineyard_look=False), scenario="multi", seed=2)
     for b in with_look.spec.bunches:
         i, j = with_look.model.body(b.name).id, plain.model.body(b.name).id
@@ -82,7 +82,7 @@ def _looking_at(sim: VineyardSim, target: np.ndarray) -> np.ndarray:
 def test_peduncle_mostly_without_depth_and_robot_out_of_view() -> None:
     valid, robot = [], []
     for seed in (0, 1, 2):
-        sim = VineyardSim(scenario="visible", seed=seed)
+        sim = VineyardSim(WorldConfig.vineyard(), scenario="visible", seed=seed)
         target = sim.spec.bunches[sim.spec.target]
         sim.reset("visible", seed, q0=_looking_at(sim, target.peduncle_center))
         frame = sim.render("head_camera")
@@ -100,7 +100,7 @@ def test_peduncle_mostly_without_depth_and_robot_out_of_view() -> None:
 
 
 def test_thin_stems_correlated_noise_and_highlights() -> None:
-    model = DepthNoiseModel()
+    model = DepthNoiseModel.stereo()
     fx = 617.0  # the head camera's, at 640×480
     z = np.full((240, 320), 2.0, dtype=np.float32)
     z[40:200, 150:156] = 0.8  # a 7.8 mm stem at 0.8 m: 6 image px, 4 imager px

@@ -15,26 +15,29 @@ Applied in this order, every random draw from the caller's ``numpy.random.Genera
    pixel is dropped with probability ``edge_drop``; of the edge pixels kept, a fraction
    ``flying_fraction`` become *flying pixels*, their depth drawn uniformly between the two
    sides of the jump;
-3. thin structures: foreground narrower than ``thin_width_px`` pixels *of the depth imager*
-   (horizontally or vertically, against a farther background), which stereo matching over
-   its correlation window cannot resolve: dropped with probability ``thin_drop``, decided
-   per 2×2 block (holes, not salt-and-pepper), and of the rest a fraction ``thin_smear``
-   smeared, their depth drawn between the structure's and the background's. Given the
-   image's focal length (``apply(..., fx=...)``) the width is converted to the image's
-   pixels (``focal_px`` is the imager's): a 7 mm stem at 0.8 m is 3.7 imager pixels, under
-   the default 8;
+3. thin structures: foreground narrower than ``thin_width_px`` pixels (horizontally or
+   vertically, against a farther background), which stereo matching over its correlation
+   window cannot resolve: dropped with probability ``thin_drop``, decided per
+   ``thin_block_px`` square (holes, not salt-and-pepper), and of the rest a fraction
+   ``thin_smear`` smeared, their depth drawn between the structure's and the background's.
+   With ``imager_thin_width`` and the image's focal length (``apply(..., fx=...)``) the
+   width counts pixels *of the depth imager* (``focal_px``), converted to the image's: a
+   7 mm stem at 0.8 m is 3.7 imager pixels, under the 8 of :meth:`DepthNoiseModel.stereo`;
 4. specular highlights (pixels given by the caller, e.g. near-white ones on waxy berries):
    dropped with probability ``specular_drop`` (the projector's pattern is lost in the glare);
-5. Gaussian noise of standard deviation σ(z) on every remaining pixel, spatially correlated:
-   a share ``correlated_share`` of its variance is a smooth field (unit Gaussians on a grid
-   of ``correlation_px`` pixels, bilinearly interpolated and normalised back to unit
-   variance), the rest independent per pixel, as a stereo depth map's error is correlated
-   over its matching window;
+5. Gaussian noise of standard deviation σ(z) on every remaining pixel, spatially correlated
+   with ``correlated_share`` > 0: that share of its variance is a smooth field (unit
+   Gaussians on a grid of ``correlation_px`` pixels, bilinearly interpolated and normalised
+   back to unit variance), the rest independent per pixel, as a stereo depth map's error is
+   correlated over its matching window;
 6. random dropout of a fraction ``dropout`` of the pixels;
 7. quantisation to ``depth_unit`` (the D435's 1 mm depth unit; 0 disables it).
 
 Random numbers come from long fixed tables of Gaussian and uniform samples read from an offset
 drawn from the caller's Generator (fast, and still deterministic given the Generator).
+The defaults are the earlier model (steps 3 per pixel in image pixels, no smearing, no
+highlights, independent noise): the classical perception's fitted constants were fitted on
+it. :meth:`DepthNoiseModel.stereo` turns the rest on.
 """
 
 from __future__ import annotations
@@ -64,11 +67,13 @@ class DepthNoiseModel:
     edge_jump_rel: float = 0.03
     edge_drop: float = 0.5
     flying_fraction: float = 0.3
-    thin_width_px: int = 8
-    thin_drop: float = 0.85
-    thin_smear: float = 0.5
-    specular_drop: float = 0.8
-    correlated_share: float = 0.7
+    thin_width_px: int = 3
+    thin_drop: float = 0.7
+    thin_smear: float = 0.0
+    thin_block_px: int = 1
+    imager_thin_width: bool = False
+    specular_drop: float = 0.0
+    correlated_share: float = 0.0
     correlation_px: int = 8
     dropout: float = 0.005
     depth_unit: float = 0.001
@@ -89,13 +94,26 @@ class DepthNoiseModel:
                 raise InputError(name, f"must be finite and >= 0, got {value!r}")
         if int(self.thin_width_px) < 0:
             raise InputError("thin_width_px", "must be >= 0")
-        if int(self.correlation_px) < 1:
-            raise InputError("correlation_px", "must be >= 1")
+        for name in ("correlation_px", "thin_block_px"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(name, "must be >= 1")
+        if not isinstance(self.imager_thin_width, bool):
+            raise InputError("imager_thin_width", "expected a bool")
+
+    @classmethod
+    def stereo(cls) -> DepthNoiseModel:
+        """The model with stereo matching's losses on thin structures (module docstring,
+        steps 3–5 in full): thin widths of 8 imager pixels, 85 % of thin pixels dropped in
+        2×2 blocks and half of the rest smeared, highlights dropped at 80 %, 70 % of the
+        noise's variance correlated over 8-pixel cells. The defaults keep the earlier model
+        (3 image pixels, 70 % dropped per pixel, nothing smeared, independent noise)."""
+        return cls(thin_width_px=8, thin_drop=0.85, thin_smear=0.5, thin_block_px=2,
+                   imager_thin_width=True, specular_drop=0.8, correlated_share=0.7)
 
     def image_thin_width(self, fx: float | None) -> int:
         """``thin_width_px`` in the pixels of an image of focal length ``fx`` (px; None: the
-        imager's own)."""
-        if fx is None:
+        imager's own). Without ``imager_thin_width`` the width is in the image's pixels."""
+        if fx is None or not self.imager_thin_width:
             return int(self.thin_width_px)
         value = float(fx)
         if not np.isfinite(value) or value <= 0.0:
@@ -168,7 +186,7 @@ class DepthNoiseModel:
             raise InputError("depth", f"at most {uniform.size} pixels, got {h * w}")
         start_u = int(rng.integers(0, uniform.size))
         start_g = int(rng.integers(0, normal.size))
-        start_c = int(rng.integers(0, normal.size))
+        start_c = int(rng.integers(0, normal.size)) if self.correlated_share > 0.0 else 0
         width = self.image_thin_width(fx)
         ws = _Workspace.get(z.shape, width)
         if not _classify(z, *self._thresholds(width), ws.zf, ws.valid, ws.edge, ws.thin,
@@ -181,6 +199,7 @@ class DepthNoiseModel:
             (1.0 - self.edge_drop) * self.flying_fraction, self.thin_drop, self.thin_smear,
             self.specular_drop, math.sqrt(self.correlated_share),
             math.sqrt(1.0 - self.correlated_share), int(self.correlation_px),
+            int(self.thin_block_px),
             self.subpixel / (self.focal_px * self.baseline), self.depth_unit,
             self.min_range, self.max_range, out,
         )
@@ -296,11 +315,12 @@ def _perturb(
     specular: NDArray[np.bool_], uniform: NDArray[np.float32], start_u: int,
     normal: NDArray[np.float32], start_g: int, start_c: int, edge_drop: float, p_fly: float,
     thin_drop: float, thin_smear: float, specular_drop: float, share_c: float,
-    share_i: float, cell: int, k: float, depth_unit: float, min_range: float,
+    share_i: float, cell: int, block_px: int, k: float, depth_unit: float, min_range: float,
     max_range: float, out: NDArray[np.float32],
 ) -> None:
     """Steps 2–5 and 7 of the model (module docstring) per pixel: one uniform and one
-    Gaussian sample each, a uniform per 2×2 block for the thin structures' holes and the
+    Gaussian sample each, a uniform per ``block_px`` square for the thin structures' holes
+    (the pixel's own if 1) and the
     correlated field's Gaussians on a grid of ``cell`` pixels, read from the tables from the
     given offsets. ``specular`` is (H, W) or (1, 1) (none)."""
     h, w = z.shape
@@ -326,7 +346,7 @@ def _perturb(
     for i in nb.prange(h):
         a0 = start_u + i * w
         b0 = start_g + i * w
-        block = start_u + 7919 * (i // 2) * (w // 2 + 1)
+        block = start_u + 7919 * (i // block_px) * (w // block_px + 1)
         gy = i * inv_cell
         r0 = int(gy)
         fy = gy - r0
@@ -336,7 +356,7 @@ def _perturb(
         n1 = n0 + gw
         for j in range(w):
             u = uniform[(a0 + j) % size_u]
-            ub = uniform[(block + j // 2) % size_u]
+            ub = u if block_px == 1 else uniform[(block + j // block_px) % size_u]
             value = z[i, j]
             on_edge = edge[i, j]
             on_thin = thin[i, j]

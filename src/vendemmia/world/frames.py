@@ -65,12 +65,12 @@ def write_frames(out: Path | str, arm_posture: Mapping[str, Sequence[float]],
                  shots: Sequence[tuple[str, int]] = DEFAULT_SHOTS, width: int = 640,
                  height: int = 480, config: WorldConfig | None = None) -> list[Path]:
     """Write ``{scenario}-{seed}-rgb.png`` and ``-depth.png`` per shot into ``out``; returns
-    the files written."""
+    the files written. ``config``: the world's (default: :meth:`WorldConfig.vineyard`)."""
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for scenario, seed in shots:
-        with VineyardSim(config, scenario=scenario, seed=seed) as sim:
+        with VineyardSim(config or WorldConfig.vineyard(), scenario=scenario, seed=seed) as sim:
             target = sim.spec.bunches[sim.spec.target]
             sim.reset(scenario, seed, q0=head_on(sim, arm_posture, target.peduncle_center))
             frame = sim.render("head_camera", width, height)

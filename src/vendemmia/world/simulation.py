@@ -146,8 +146,10 @@ class WorldConfig:
         settle_speed: m/s below which a free bunch counts as at rest, in (0, 1];
             ``settle_time`` s it must stay so, in (0, 2].
         vineyard_look: draw the scene's look (``world/look.py``: bunches of 80–150 berries,
-            lobed leaves, canopy, trunks, textured ground, randomised sky and exposure); False
-            draws the schematic one. The physics is the same either way.
+            lobed leaves, canopy, trunks, textured ground, randomised sky and exposure);
+            False (the default, on which perception's constants were fitted) draws the
+            schematic one. The physics is the same either way. :meth:`vineyard` turns it on
+            with the stereo depth model.
         shadows: the cameras draw the sun's shadows (with the look only; the painted ground
             receives none). Off by default: on the software rasteriser the shadow pass costs
             more than the RGB-D frame's budget (``docs/world.md``).
@@ -166,8 +168,16 @@ class WorldConfig:
     break_force: float = BREAK_FORCE
     settle_speed: float = 0.05
     settle_time: float = 0.3
-    vineyard_look: bool = True
+    vineyard_look: bool = False
     shadows: bool = False
+
+    @classmethod
+    def vineyard(cls, **changes: object) -> WorldConfig:
+        """The world with the vineyard's look and :meth:`DepthNoiseModel.stereo` depth (and
+        any other ``changes``)."""
+        fields = {"vineyard_look": True, "depth_noise": DepthNoiseModel.stereo()}
+        fields.update(changes)
+        return cls(**fields)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         for name in ("vineyard_look", "shadows"):
@@ -857,9 +867,10 @@ class VineyardSim:
         cam = renderer.camera_id(camera)
         rgb, depth = renderer.render_rgbd(self.data, camera, width, height)
         if noise:
-            depth = self.config.depth_noise.apply(
+            model = self.config.depth_noise
+            depth = model.apply(
                 depth, self._depth_rng, fx=renderer.intrinsics(camera, width, height).fx,
-                specular=highlights(rgb))
+                specular=highlights(rgb) if model.specular_drop > 0.0 else None)
         return RgbdFrame(
             rgb=rgb,
             depth=depth,
