@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vendemmia.mission.harvest import observation_posture
-from vendemmia.robot.farming_robot import JOINT_NAMES
+from vendemmia.robot.farming_robot import BASE_JOINTS, JOINT_NAMES
 from vendemmia.world import mjcf
 from vendemmia.world.depth_noise import DepthNoiseModel
 from vendemmia.world.meshes import unit_icosphere
@@ -68,11 +68,13 @@ def test_the_look_leaves_the_physics_alone() -> None:
         assert with_look.model.geom_contype[g] == 0 and with_look.model.geom_conaffinity[g] == 0
 
 
-def _looking_at(sim: VineyardSim, target: np.ndarray) -> np.ndarray:
-    """The observation posture with the head turned to ``target`` (world, m)."""
+def _looking_at(sim: VineyardSim, target: np.ndarray, back: float = 0.0) -> np.ndarray:
+    """The observation posture with the base ``back`` m behind its start (along −x) and the
+    head turned to ``target`` (world, m)."""
     q = observation_posture(np.array(sim.state().q))
+    q[JOINT_NAMES.index(BASE_JOINTS[0])] -= back
     lift = q[JOINT_NAMES.index("torso_lift")]
-    axis = np.array([0.02, 0.0, 0.33 + 0.09 + lift + 0.8 + 0.08])  # the head's tilt axis
+    axis = np.array([0.02 - back, 0.0, 0.33 + 0.09 + lift + 0.8 + 0.08])  # the head's tilt axis
     d = np.asarray(target) - axis
     q[JOINT_NAMES.index("head_pan")] = math.atan2(d[1], d[0])
     q[JOINT_NAMES.index("head_tilt")] = math.atan2(-d[2], math.hypot(d[0], d[1]))
@@ -85,12 +87,15 @@ def test_peduncle_mostly_without_depth_and_robot_out_of_view() -> None:
         sim = VineyardSim(WorldConfig.vineyard(), scenario="visible", seed=seed)
         target = sim.spec.bunches[sim.spec.target]
         sim.reset("visible", seed, q0=_looking_at(sim, target.peduncle_center))
+        robot.append(float((sim.render_segmentation("head_camera").category == SEG_ROBOT)
+                           .mean()))
+        # The stem at ≈ 0.8 m: the base 0.15 m farther back than at the start.
+        sim.reset("visible", seed, q0=_looking_at(sim, target.peduncle_center, 0.15))
         frame = sim.render("head_camera")
         seg = sim.render_segmentation("head_camera")
-        robot.append(float((seg.category == SEG_ROBOT).mean()))
         mask = seg.mask(SEG_PEDUNCLE, target.index)
         distance = np.linalg.norm(target.peduncle_center - frame.camera_to_world[:3, 3])
-        assert 0.6 < distance < 1.0 and mask.sum() > 100
+        assert 0.7 < distance < 0.9 and mask.sum() > 100
         clean = sim.render("head_camera", noise=False).depth
         assert (clean[mask] > 0).mean() > 0.99  # the stem is there: the camera loses it
         valid.append(float((frame.depth[mask] > 0).mean()))
