@@ -136,3 +136,23 @@ def test_the_look_varies_with_the_seed() -> None:
     assert len({look.bunches[0].count for look in looks}) > 2
     again = generate_scene("visible", 3).look
     np.testing.assert_array_equal(again.bunches[0].centres, looks[3].bunches[0].centres)
+
+
+def test_look_and_stereo_settings_are_validated() -> None:
+    from vendemmia.errors import InputError
+
+    with pytest.raises(InputError, match="vineyard_look"):
+        WorldConfig(vineyard_look="yes")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="shadows"):
+        WorldConfig(shadows=1)  # type: ignore[arg-type]
+    for name, value in (("thin_smear", 1.5), ("specular_drop", -0.1),
+                        ("correlated_share", float("nan")), ("thin_block_px", 0),
+                        ("correlation_px", 0)):
+        with pytest.raises(InputError, match=name):
+            DepthNoiseModel(**{name: value})
+    with pytest.raises(InputError, match="fx"):
+        DepthNoiseModel.stereo().apply(np.ones((8, 8), np.float32), np.random.default_rng(0),
+                                       fx=-1.0)
+    with pytest.raises(InputError, match="specular"):
+        DepthNoiseModel.stereo().apply(np.ones((8, 8), np.float32), np.random.default_rng(0),
+                                       specular=np.zeros((4, 4), bool))
