@@ -208,6 +208,13 @@ class DepthNoiseModel:
             out.ravel()[rng.integers(0, h * w, n_drop)] = 0.0
         return out
 
+    def apply_rendered(self, depth: NDArray[np.floating], rgb: NDArray[np.uint8],
+                       rng: np.random.Generator, fx: float) -> NDArray[np.float32]:
+        """:meth:`apply` to a rendered frame: its colour image ``rgb`` (H, W, 3) gives the
+        highlights (when ``specular_drop`` > 0), ``fx`` (px) its focal length."""
+        shiny = highlights(rgb) if self.specular_drop > 0.0 else None
+        return self.apply(depth, rng, fx=fx, specular=shiny)
+
 
 def _plain_image(depth: NDArray[np.floating]) -> NDArray[np.float32]:
     """A 2-D, C-contiguous, writeable float32 image (the kind the compiled passes have one

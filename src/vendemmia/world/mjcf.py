@@ -328,6 +328,15 @@ def scene_xml_and_assets(spec: SceneSpec, offscreen: tuple[int, int] = (640, 480
 </mujoco>""", files
 
 
+def camera_settings(spec: SceneSpec, shadows: bool = False) -> dict[str, object]:
+    """``CameraRenderer``'s settings for the model of ``spec``: its sky painted, its ground
+    plane painted, its look's exposure, the sun's shadows (with a look and ``shadows``)."""
+    look = spec.look
+    return {"sky": sky_colours(spec), "ground": "ground",
+            "exposure": None if look is None else look.exposure,
+            "shadows": bool(shadows) and look is not None}
+
+
 def sky_colours(spec: SceneSpec) -> tuple[np.ndarray, np.ndarray]:
     """(top, bottom) RGB of the scene's sky gradient (its look's if it has one)."""
     if spec.look is not None:

@@ -58,7 +58,7 @@ from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
 from vendemmia.world.cameras import CameraRenderer
-from vendemmia.world.depth_noise import DepthNoiseModel, highlights
+from vendemmia.world.depth_noise import DepthNoiseModel
 from vendemmia.world.ground_truth import GroundTruth, extract_ground_truth, peduncle_points
 from vendemmia.world.operator import APPROACHING, GUIDING, OperatorConfig, SimulatedOperator
 from vendemmia.world.readout import Readout
@@ -145,14 +145,9 @@ class WorldConfig:
         break_force: N, the pull on a peduncle that tears it (``BREAK_FORCE``), in (0, 1000].
         settle_speed: m/s below which a free bunch counts as at rest, in (0, 1];
             ``settle_time`` s it must stay so, in (0, 2].
-        vineyard_look: draw the scene's look (``world/look.py``: bunches of 80–150 berries,
-            lobed leaves, canopy, trunks, textured ground, randomised sky and exposure);
-            False (the default, on which perception's constants were fitted) draws the
-            schematic one. The physics is the same either way. :meth:`vineyard` turns it on
-            with the stereo depth model.
-        shadows: the cameras draw the sun's shadows (with the look only; the painted ground
-            receives none). Off by default: on the software rasteriser the shadow pass costs
-            more than the RGB-D frame's budget (``docs/world.md``).
+        vineyard_look, shadows: draw the look of ``world/look.py`` (else the schematic one,
+            perception's constants were fitted on it; the physics is the same), and with it
+            the sun's shadows (costly, ``docs/world.md``). See :meth:`vineyard`.
 
     Raises:
         InputError: naming the field that is of the wrong type, not finite or out of range.
@@ -173,19 +168,13 @@ class WorldConfig:
 
     @classmethod
     def vineyard(cls, **changes: object) -> WorldConfig:
-        """The world with the vineyard's look and :meth:`DepthNoiseModel.stereo` depth (and
-        any other ``changes``)."""
-        fields = {"vineyard_look": True, "depth_noise": DepthNoiseModel.stereo()}
-        fields.update(changes)
-        return cls(**fields)  # type: ignore[arg-type]
+        """The vineyard's look and :meth:`DepthNoiseModel.stereo` depth (with ``changes``)."""
+        return cls(**{"vineyard_look": True, "depth_noise": DepthNoiseModel.stereo(), **changes})
 
     def __post_init__(self) -> None:
-        for name in ("vineyard_look", "shadows"):
-            if not isinstance(getattr(self, name), bool):
-                raise InputError(name, "expected a bool, got "
-                                 f"{type(getattr(self, name)).__name__}")
         for name, kind in (("wrist_sensor", WristSensorConfig), ("depth_noise", DepthNoiseModel),
-                           ("operator", OperatorConfig)):
+                           ("operator", OperatorConfig), ("vineyard_look", bool),
+                           ("shadows", bool)):
             if not isinstance(getattr(self, name), kind):
                 raise InputError(name, f"expected a {kind.__name__}, got "
                                  f"{type(getattr(self, name)).__name__}")
@@ -839,11 +828,8 @@ class VineyardSim:
 
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
-            look = self.spec.look
-            self._renderer = CameraRenderer(self.model, sky=mjcf.sky_colours(self.spec),
-                                            ground="ground",
-                                            exposure=None if look is None else look.exposure,
-                                            shadows=self.config.shadows and look is not None)
+            self._renderer = CameraRenderer(
+                self.model, **mjcf.camera_settings(self.spec, self.config.shadows))
         return self._renderer
 
     @staticmethod
@@ -867,10 +853,8 @@ class VineyardSim:
         cam = renderer.camera_id(camera)
         rgb, depth = renderer.render_rgbd(self.data, camera, width, height)
         if noise:
-            model = self.config.depth_noise
-            depth = model.apply(
-                depth, self._depth_rng, fx=renderer.intrinsics(camera, width, height).fx,
-                specular=highlights(rgb) if model.specular_drop > 0.0 else None)
+            depth = self.config.depth_noise.apply_rendered(
+                depth, rgb, self._depth_rng, renderer.intrinsics(camera, width, height).fx)
         return RgbdFrame(
             rgb=rgb,
             depth=depth,
