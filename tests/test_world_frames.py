@@ -156,3 +156,12 @@ def test_look_and_stereo_settings_are_validated() -> None:
     with pytest.raises(InputError, match="specular"):
         DepthNoiseModel.stereo().apply(np.ones((8, 8), np.float32), np.random.default_rng(0),
                                        specular=np.zeros((4, 4), bool))
+
+
+def test_render_frames_writes_pictures(tmp_path) -> None:
+    from vendemmia.mission.plan import OBSERVATION_ARM
+    from vendemmia.world.frames import write_frames
+
+    paths = write_frames(tmp_path, OBSERVATION_ARM, [("visible", 0)], 160, 120)
+    assert [p.name for p in paths] == ["visible-0-rgb.png", "visible-0-depth.png"]
+    assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)
