@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 import mujoco
@@ -145,6 +145,9 @@ class WorldConfig:
         break_force: N, the pull on a peduncle that tears it (``BREAK_FORCE``), in (0, 1000].
         settle_speed: m/s below which a free bunch counts as at rest, in (0, 1];
             ``settle_time`` s it must stay so, in (0, 2].
+        vineyard_look, shadows: draw the look of ``world/look.py`` (else the schematic one,
+            perception's constants were fitted on it; the physics is the same), and with it
+            the sun's shadows (costly, ``docs/world.md``). See :meth:`vineyard`.
 
     Raises:
         InputError: naming the field that is of the wrong type, not finite or out of range.
@@ -160,10 +163,18 @@ class WorldConfig:
     break_force: float = BREAK_FORCE
     settle_speed: float = 0.05
     settle_time: float = 0.3
+    vineyard_look: bool = False
+    shadows: bool = False
+
+    @classmethod
+    def vineyard(cls, **changes: object) -> WorldConfig:
+        """The vineyard's look and :meth:`DepthNoiseModel.stereo` depth (with ``changes``)."""
+        return cls(**{"vineyard_look": True, "depth_noise": DepthNoiseModel.stereo(), **changes})
 
     def __post_init__(self) -> None:
         for name, kind in (("wrist_sensor", WristSensorConfig), ("depth_noise", DepthNoiseModel),
-                           ("operator", OperatorConfig)):
+                           ("operator", OperatorConfig), ("vineyard_look", bool),
+                           ("shadows", bool)):
             if not isinstance(getattr(self, name), kind):
                 raise InputError(name, f"expected a {kind.__name__}, got "
                                  f"{type(getattr(self, name)).__name__}")
@@ -223,6 +234,8 @@ class VineyardSim:
         """Build the scene of ``scenario`` for ``seed``; the robot at its nominal posture
         (or at ``q0``, (21,)), everything at rest. Returns the initial state."""
         spec = generate_scene(scenario, seed)
+        if not self.config.vineyard_look:
+            spec = replace(spec, look=None)
         self._build(spec)
         if q0 is not None:
             self.set_joint_positions(q0)
@@ -233,7 +246,7 @@ class VineyardSim:
             self._renderer.close()
             self._renderer = None
         self.spec = spec
-        self.model = mujoco.MjModel.from_xml_string(mjcf.scene_xml(spec))
+        self.model = mjcf.scene_model(spec)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetData(self.model, self.data)
         m = self.model
@@ -814,9 +827,8 @@ class VineyardSim:
 
     def _get_renderer(self) -> CameraRenderer:
         if self._renderer is None:
-            light = self.spec.lighting
-            self._renderer = CameraRenderer(self.model, sky=(light.sky_top, light.sky_bottom),
-                                            ground="ground")
+            self._renderer = CameraRenderer(
+                self.model, **mjcf.camera_settings(self.spec, self.config.shadows))
         return self._renderer
 
     @staticmethod
@@ -840,7 +852,8 @@ class VineyardSim:
         cam = renderer.camera_id(camera)
         rgb, depth = renderer.render_rgbd(self.data, camera, width, height)
         if noise:
-            depth = self.config.depth_noise.apply(depth, self._depth_rng)
+            depth = self.config.depth_noise.apply_rendered(
+                depth, rgb, self._depth_rng, renderer.intrinsics(camera, width, height).fx)
         return RgbdFrame(
             rgb=rgb,
             depth=depth,
