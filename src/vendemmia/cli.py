@@ -6,7 +6,11 @@
                        [--retry-failed]
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
-    vendemmia eval perception [--scenes N] [--seed S] [--json PATH]
+    vendemmia eval perception [--scenes N] [--seed S] [--backend classical|learned]
+                              [--real PATH [--split all|train|validation]
+                              [--min-score P]] [--model PATH] [--json PATH]
+    vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
+                               [--threads N]
 """
 
 from __future__ import annotations
@@ -46,12 +50,61 @@ def _bench_sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval_perception(args: argparse.Namespace) -> int:
-    from vendemmia.perception.evaluation import evaluate_perception, format_evaluation
+BACKENDS = ("classical", "learned")
 
-    figures = evaluate_perception(scenes=args.scenes, seed=args.seed)
-    print(format_evaluation(figures))
+
+def make_detector(backend: str, peduncles: bool = True, model: str | None = None):
+    """The detector of a backend name (``classical`` or ``learned``; ``model``: an ONNX file
+    instead of the shipped one)."""
+    from vendemmia.errors import InputError
+
+    if backend == "classical":
+        from vendemmia.perception.colour_detector import ColourDetector
+
+        return ColourDetector()
+    if backend == "learned":
+        from vendemmia.perception.learned import LearnedDetector
+
+        return LearnedDetector(model, threads=1, peduncles=peduncles)
+    raise InputError("backend", f"expected one of {BACKENDS}, got {backend!r}")
+
+
+def _eval_perception(args: argparse.Namespace) -> int:
+    if args.real:
+        from vendemmia.perception.learned.data import load_coco, split_images
+        from vendemmia.perception.real_evaluation import evaluate_real, format_real
+
+        # Photos have no depth: the learned backend reports bunches only.
+        detector = make_detector(args.backend, peduncles=False, model=args.model)
+        photos = load_coco(args.real)
+        if args.split != "all":
+            photos = split_images(photos)[0 if args.split == "train" else 1]
+        figures = evaluate_real(args.real, detector, backend=args.backend,
+                                min_score=args.min_score, images=photos)
+        figures["split"] = args.split
+        print(format_real(figures))
+    else:
+        from vendemmia.perception.evaluation import evaluate_perception, format_evaluation
+
+        figures = evaluate_perception(scenes=args.scenes, seed=args.seed,
+                                      detector=make_detector(args.backend,
+                                                             model=args.model))
+        figures["backend"] = args.backend
+        print(f"backend: {args.backend}")
+        print(format_evaluation(figures))
     _write_json(args.json, figures)
+    return 0
+
+
+def _train_perception(args: argparse.Namespace) -> int:
+    try:
+        from vendemmia.perception.learned.train import TrainConfig, train
+    except ImportError as exc:  # pragma: no cover - depends on the installed extras
+        print(f"vendemmia: training needs the 'train' extra (PyTorch): {exc}", file=sys.stderr)
+        return 2
+    cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
+                      epochs=args.epochs, threads=args.threads, batch=args.batch)
+    train(cfg)
     return 0
 
 
@@ -209,8 +262,32 @@ def build_parser() -> argparse.ArgumentParser:
     perception = eval_kind.add_parser("perception", help="detection and cut-point accuracy")
     perception.add_argument("--scenes", type=int, default=50)
     perception.add_argument("--seed", type=int, default=0)
+    perception.add_argument("--backend", choices=BACKENDS, default="learned",
+                            help="the detector (default: learned)")
+    perception.add_argument("--real", metavar="PATH",
+                            help="evaluate on a COCO folder of real photos instead")
+    perception.add_argument("--min-score", type=float, default=0.5,
+                            help="with --real: score threshold of precision/recall/F1")
+    perception.add_argument("--split", choices=("all", "train", "validation"), default="all",
+                            help="with --real: the photos of the fixed split only")
+    perception.add_argument("--model", metavar="PATH",
+                            help="learned backend: an ONNX model instead of the shipped one")
     perception.add_argument("--json", metavar="PATH")
     perception.set_defaults(handler=_eval_perception)
+
+    training = commands.add_parser("train", help="train a learned component")
+    train_kind = training.add_subparsers(dest="kind", required=True)
+    tp = train_kind.add_parser("perception", help="the learned bunch detector (ONNX)")
+    tp.add_argument("--data", default="../shared/data/wgisd-train", metavar="PATH",
+                    help="the COCO folder of real photos")
+    tp.add_argument("--out", default="runs/perception-train", metavar="PATH",
+                    help="where bunch_net.onnx, bunch_net.json and train_log.csv go")
+    tp.add_argument("--seed", type=int, default=0)
+    tp.add_argument("--epochs", type=int, default=40)
+    tp.add_argument("--batch", type=int, default=8)
+    tp.add_argument("--threads", type=int, default=None,
+                    help="PyTorch threads (default: all cores)")
+    tp.set_defaults(handler=_train_perception)
     return parser
 
 

@@ -191,8 +191,9 @@ def _score_frame(fr: _Frame, acc: dict) -> None:
     acc["ms"].append(1000.0 * fr.result.elapsed)
 
 
-def evaluate_perception(scenes: int = 50, seed: int = 0) -> dict:
-    """Run perception on ``scenes`` generated scenes from ``seed`` (see module docstring)."""
+def evaluate_perception(scenes: int = 50, seed: int = 0, detector=None) -> dict:
+    """Run perception on ``scenes`` generated scenes from ``seed`` (see module docstring),
+    with ``detector`` (default :class:`~vendemmia.perception.pipeline.Perception`'s)."""
     if isinstance(scenes, bool) or not isinstance(scenes, (int, np.integer)) or scenes < 1:
         raise InputError("scenes", f"must be a positive integer, got {scenes!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -202,7 +203,7 @@ def evaluate_perception(scenes: int = 50, seed: int = 0) -> dict:
     simulation, _, names = _sim_module()
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    perception = Perception()
+    perception = Perception(detector)
     acc: dict = {"bunch": {"tp": 0, "fp": 0, "fn": 0}, "ious": [], "ped_visible": 0,
                  "ped_found": 0, "ped_tp": 0, "confident": 0, "false_confident": 0,
                  "errors": {b[0]: [] for b in BANDS},
