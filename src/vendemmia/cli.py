@@ -283,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--out", default="runs/perception-train", metavar="PATH",
                     help="where bunch_net.onnx, bunch_net.json and train_log.csv go")
     tp.add_argument("--seed", type=int, default=0)
-    tp.add_argument("--epochs", type=int, default=40)
+    tp.add_argument("--epochs", type=int, default=70)
     tp.add_argument("--batch", type=int, default=8)
     tp.add_argument("--threads", type=int, default=None,
                     help="PyTorch threads (default: all cores)")

@@ -58,7 +58,7 @@ class TrainConfig:
     data: Path = Path("../shared/data/wgisd-train")
     out: Path = Path("runs/perception-train")
     seed: int = 0
-    epochs: int = 40
+    epochs: int = 70
     batch: int = 8
     crop: int = 256
     lr: float = 2e-3
