@@ -1,0 +1,83 @@
+"""Training targets, the fixed split and the real-photo evaluation's command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vendemmia.perception.learned import data as D  # noqa: N812
+from vendemmia.perception.real_evaluation import average_precision, box_iou, greedy_match
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "wgisd-train"
+
+
+def test_box_only_bunch_is_supervised_by_ellipses(tmp_path):
+    im = D.CocoImage(tmp_path / "x.jpg", np.array([[20.0, 10.0, 60.0, 90.0]]), ((),), False)
+    rgb = np.zeros((100, 100, 3), np.uint8)
+    fg, core = D.coco_targets(im, rgb, 1.0)
+    assert fg[50, 40] == 1 and core[50, 40] == 1          # the box's centre
+    assert fg[12, 22] == D.IGNORE and core[12, 22] == D.IGNORE  # a corner of the box
+    assert fg[50, 90] == 0 and core[50, 90] == 0          # outside every box
+    assert core[20, 40] == D.IGNORE and fg[20, 40] == D.IGNORE  # beyond the inner ellipses
+
+
+def test_touching_masks_get_separate_cores():
+    yy, xx = np.mgrid[0:80, 0:120]
+    a = (xx - 40) ** 2 + (yy - 40) ** 2 < 25**2
+    b = (xx - 85) ** 2 + (yy - 40) ** 2 < 25**2
+    fg, core = D.targets_from_masks([a, b & ~a], a.shape)
+    assert fg[a | b].all()
+    from scipy import ndimage
+
+    _, n = ndimage.label(core)
+    assert n == 2
+
+
+def test_a_bunch_of_separate_berries_has_one_core():
+    mask = np.zeros((120, 120), bool)
+    yy, xx = np.mgrid[0:120, 0:120]
+    for cy in range(30, 95, 12):
+        for cx in range(35, 90, 12):
+            mask |= (xx - cx) ** 2 + (yy - cy) ** 2 < 5**2
+    from scipy import ndimage
+
+    _, n = ndimage.label(D.core_of(mask))
+    assert n == 1
+
+
+def test_split_is_fixed_by_file_name_hash(tmp_path):
+    ims = [D.CocoImage(tmp_path / f"img_{i}.jpg", np.zeros((0, 4)), (), False)
+           for i in range(20)]
+    train, val = D.split_images(ims)
+    _, val2 = D.split_images(list(reversed(ims)))
+    assert len(val) == 4 and len(train) == 16
+    assert {i.name for i in val} == {i.name for i in val2}
+
+
+def test_matching_and_ap():
+    truth = np.array([[0, 0, 10, 10], [20, 20, 30, 30]], float)
+    dets = np.array([[0, 0, 10, 9], [21, 20, 30, 30], [50, 50, 60, 60]], float)
+    scores = np.array([0.9, 0.8, 0.95])
+    hits = greedy_match(box_iou(dets, truth), scores)
+    assert hits.tolist() == [True, True, False]
+    ap = average_precision(scores, hits, 2)
+    assert 0.5 < ap < 0.8  # the top-scored detection is wrong
+    assert average_precision(np.array([0.9, 0.8]), np.array([True, True]), 2) == 1.0
+
+
+def test_eval_real_command_writes_the_keys(tmp_path):
+    if not (REAL / "annotations.json").is_file():
+        pytest.skip(f"the real photos are not at {REAL}")
+    from vendemmia.cli import main
+
+    out = tmp_path / "real.json"
+    assert main(["eval", "perception", "--real", str(REAL), "--split", "validation",
+                 "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    for key in ("images", "bunch_precision", "bunch_recall", "bunch_f1", "ap50",
+                "false_confident_rate", "ms_per_image", "backend"):
+        assert key in figures
+    assert figures["images"] == 17 and figures["backend"] == "learned"
