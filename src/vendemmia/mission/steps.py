@@ -368,7 +368,8 @@ class Steps:
             self.fire("cut_made", "blades closed: draw the bunch out")
 
     def _cut_failed(self, reason: str) -> None:
-        """Open the tools; look again while retries are left, else ask for help."""
+        """Open the tools; look again while retries are left, else ask for help (out of the
+        canopy: a failed grasp backs off first, a failed cut has drawn the tool out)."""
         self.grippers_open()
         self._help_after_back_off = self.attempt.cut_attempts > self.h.config.harvest.cut_retries
         if not self._help_after_back_off:
