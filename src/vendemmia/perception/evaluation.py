@@ -88,6 +88,24 @@ def wrist_view(sim, q: np.ndarray, point: np.ndarray, direction: np.ndarray,
     return None
 
 
+def labelled_views(sim, bunch, distance: float = WRIST_DISTANCE) -> list:
+    """The head camera's frame, looking at the target bunch, and a wrist camera's frame of
+    ``bunch`` (a ground-truth bunch) from ``distance`` along its wrist-view direction when an
+    arm reaches there: ``[(frame, segmentation), ...]``, rendered in that order (scene
+    set-up only: the joints are placed)."""
+    q = head_view(sim)
+    views = [(q, "head_camera")]
+    placed = wrist_view(sim, q, bunch.peduncle.mean(axis=0),
+                        sim.spec.bunches[bunch.index].wrist_view_dir, distance)
+    if placed is not None:
+        views.append(placed)
+    out = []
+    for joints, camera in views:
+        sim.set_joint_positions(joints)
+        out.append((sim.render(camera), sim.render_segmentation(camera)))
+    return out
+
+
 def _gt_instance(seg, mask: np.ndarray) -> int:
     """The true bunch most of ``mask``'s bunch pixels belong to (−1 if none)."""
     inst = seg.instance[mask & (seg.category == 1)]
@@ -492,18 +510,8 @@ def collect_pixel_samples(seeds=range(10000, 10040), rng_seed: int = 0
         for s in seeds:
             sim.reset(names[s % len(names)], s)
             gt = sim.ground_truth()
-            q = head_view(sim)
-            views = [(q, "head_camera")]
             b = gt.bunches[int(rng.integers(len(gt.bunches)))]
-            c = b.peduncle.mean(axis=0)
-            placed = wrist_view(sim, q, c, sim.spec.bunches[b.index].wrist_view_dir,
-                                float(rng.uniform(0.25, 0.4)))
-            if placed is not None:
-                views.append(placed)
-            for qq, cam in views:
-                sim.set_joint_positions(qq)
-                f = sim.render(cam)
-                seg = sim.render_segmentation(cam)
+            for f, seg in labelled_views(sim, b, float(rng.uniform(0.25, 0.4))):
                 lab = np.zeros(seg.category.shape, np.uint8)
                 lab[seg.category == 1] = 1
                 lab[seg.category == 2] = 2

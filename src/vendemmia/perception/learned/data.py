@@ -247,7 +247,7 @@ def render_samples(seeds: list[int], progress=None) -> list[Sample]:
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from vendemmia.perception.evaluation import head_view, wrist_view
+    from vendemmia.perception.evaluation import labelled_views
     from vendemmia.world import simulation
     from vendemmia.world.scenario import SCENARIO_NAMES
 
@@ -258,18 +258,8 @@ def render_samples(seeds: list[int], progress=None) -> list[Sample]:
             rng = np.random.default_rng(s)
             sim.reset(SCENARIO_NAMES[s % len(SCENARIO_NAMES)], s)
             gt = sim.ground_truth()
-            q = head_view(sim)
-            views = [(q, "head_camera")]
             b = gt.bunches[int(rng.integers(len(gt.bunches)))]
-            placed = wrist_view(sim, q, b.peduncle.mean(axis=0),
-                                sim.spec.bunches[b.index].wrist_view_dir,
-                                float(rng.uniform(0.25, 0.45)))
-            if placed is not None:
-                views.append(placed)
-            for qq, cam in views:
-                sim.set_joint_positions(qq)
-                frame = sim.render(cam)
-                seg = sim.render_segmentation(cam)
+            for frame, seg in labelled_views(sim, b, float(rng.uniform(0.25, 0.45))):
                 out.append(rendered_sample(frame.rgb, seg.category, seg.instance))
             if progress is not None:
                 progress()

@@ -289,7 +289,7 @@ def _render_with_instances(seeds, progress) -> list[tuple[np.ndarray, np.ndarray
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from vendemmia.perception.evaluation import MIN_BUNCH_PIXELS, head_view, wrist_view
+    from vendemmia.perception.evaluation import MIN_BUNCH_PIXELS, labelled_views
     from vendemmia.world import simulation
     from vendemmia.world.scenario import SCENARIO_NAMES
 
@@ -299,16 +299,7 @@ def _render_with_instances(seeds, progress) -> list[tuple[np.ndarray, np.ndarray
         for s in seeds:
             sim.reset(SCENARIO_NAMES[s % len(SCENARIO_NAMES)], s)
             gt = sim.ground_truth()
-            q = head_view(sim)
-            views = [(q, "head_camera")]
-            placed = wrist_view(sim, q, gt.target_bunch.peduncle.mean(axis=0),
-                                sim.spec.bunches[gt.target].wrist_view_dir)
-            if placed is not None:
-                views.append(placed)
-            for qq, cam in views:
-                sim.set_joint_positions(qq)
-                frame = sim.render(cam)
-                seg = sim.render_segmentation(cam)
+            for frame, seg in labelled_views(sim, gt.target_bunch):
                 truth = np.zeros(seg.category.shape, np.int32)
                 bunch = seg.category == 1
                 for k, i in enumerate(np.unique(seg.instance[bunch])):
