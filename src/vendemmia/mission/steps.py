@@ -60,7 +60,6 @@ class Steps:
         self._let_go_pose: Pose | None = None  # the TCP at the operator's last push
         self._loaded_at = 0.0  # s, when the carried bunch's load was last felt
         self._pulled_since: float | None = None  # s, since when the lift pulls hard
-        self._help_after_back_off = False  # no retry left: back off, then ask for help
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
         self._entered = ""
@@ -371,12 +370,15 @@ class Steps:
         """Open the tools; look again while retries are left, else ask for help (out of the
         canopy: a failed grasp backs off first, a failed cut has drawn the tool out)."""
         self.grippers_open()
-        self._help_after_back_off = self.attempt.cut_attempts > self.h.config.harvest.cut_retries
-        if not self._help_after_back_off:
+        if self._retry_left():
             self.fire("cut_failed", reason + ": look again")
         else:
             cuts = self.attempt.cut_attempts
             self.fire("cut_failed_again", reason + f" after {cuts} cut{'s' if cuts > 1 else ''}")
+
+    def _retry_left(self) -> bool:
+        """Whether the attempt may still look again after a failed cut."""
+        return self.attempt.cut_attempts <= self.h.config.harvest.cut_retries
 
     def _back_off(self, state: WorldState, entering: bool) -> None:
         """Back out along the approach: to look again, or, with no retry left, to hand the
@@ -386,7 +388,7 @@ class Steps:
             distance = self.h.config.harvest.pre_grasp_distance
             self._goal = plan.pre_grasp_pose(self.grasp, distance)
         result = self._move(self._goal, entering)
-        if result == "arrived" and self._help_after_back_off:
+        if result == "arrived" and not self._retry_left():
             self.fire("help_needed", "backed off: no retry left")
         elif result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "backed off")
