@@ -88,6 +88,14 @@ def peduncle_points(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> Fl
     return np.array(points)
 
 
+def cut_point(peduncle: FloatArray) -> FloatArray:
+    """(3,) world point where a cut frees the bunch: ``CUT_BELOW_CANE`` (m) from the cane end
+    of the top segment of ``peduncle`` ((4, 3), :func:`peduncle_points`), along it."""
+    direction = peduncle[1] - peduncle[0]
+    direction /= max(float(np.linalg.norm(direction)), 1e-12)
+    return peduncle[0] + CUT_BELOW_CANE * direction
+
+
 def extract_ground_truth(
     spec: SceneSpec,
     model: mujoco.MjModel,
@@ -103,8 +111,6 @@ def extract_ground_truth(
     for b in spec.bunches:
         body = model.body(b.name).id
         ped = peduncle_points(model, data, b.name)
-        top_dir = ped[1] - ped[0]
-        top_dir /= max(float(np.linalg.norm(top_dir)), 1e-12)
         rot = data.xmat[body].reshape(3, 3)
         berries = data.xpos[body] + b.berry_positions.mean(axis=0) @ rot.T
         bunches.append(
@@ -117,7 +123,7 @@ def extract_ground_truth(
                 center=berries,
                 mass=b.mass,
                 peduncle_mass=b.peduncle_mass,
-                cut_point=ped[0] + CUT_BELOW_CANE * top_dir,
+                cut_point=cut_point(ped),
                 attach_point=ped[0].copy(),
                 peduncle=ped,
                 peduncle_radius=b.peduncle_radius,
