@@ -1,9 +1,11 @@
-"""Rotations and poses: the only place where quaternion conventions are decided.
+"""Rotations, poses and segments: the only place where quaternion conventions are decided.
 
 Quaternions are unit quaternions in MuJoCo's order **(w, x, y, z)** everywhere in vendemmia.
 Rotation matrices map frame coordinates to world coordinates. These helpers are written for
 single rotations in control-loop hot paths (plain NumPy, no SciPy objects; the orientation
-error of the control tick is compiled with Numba).
+error of the control tick is compiled with Numba). The distance from a point to a segment
+is here too: :func:`point_segment_distance` for one point, :func:`closest_points_on_segments`
+for many points against many segments at once (the same projection, clamped to the segment).
 """
 
 from __future__ import annotations
@@ -161,3 +163,23 @@ def look_at_rotation(forward: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> Flo
     y = y / np.linalg.norm(y)
     z = np.cross(x, y)
     return np.column_stack([x, y, z])
+
+
+def point_segment_distance(point: FloatArray, start: FloatArray, end: FloatArray) -> float:
+    """Distance from ``point`` to the segment from ``start`` to ``end`` (3-vectors in one
+    frame; in their unit): to the point's projection on the segment's line, clamped to the
+    segment (a segment shorter than 1e-6 counts as its start)."""
+    ab = end - start
+    t = float(np.clip((point - start) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(point - (start + t * ab)))
+
+
+def closest_points_on_segments(points: FloatArray, starts: FloatArray,
+                               ends: FloatArray) -> FloatArray:
+    """(N, S, 3) the point of each segment nearest each point: ``points`` (N, 3) projected on
+    the segments from ``starts`` (S, 3) to ``ends`` (S, 3), clamped to them (one frame; the
+    segments must have a length)."""
+    ab = ends - starts
+    rel = points[:, None, :] - starts[None]
+    s = np.clip((rel * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
+    return starts[None] + s[..., None] * ab[None]

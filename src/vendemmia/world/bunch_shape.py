@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vendemmia.geometry import closest_points_on_segments
 from vendemmia.validation import FloatArray
 from vendemmia.world.meshes import IntArray, ellipsoids, merge, tubes
 
@@ -164,10 +165,7 @@ def make_bunch_look(rng: np.random.Generator, mass: float, berry_positions: Floa
     # Pedicels: from the nearest point of a branch (or the rachis) toward each berry.
     seg_a = np.concatenate([b_start, [[0.0, 0.0, 0.0]]])
     seg_b = np.concatenate([b_end, [[0.0, 0.0, -rachis_end]]])
-    ab = seg_b - seg_a
-    rel = centres[:, None, :] - seg_a[None]
-    s = np.clip((rel * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
-    foot = seg_a[None] + s[..., None] * ab[None]
+    foot = closest_points_on_segments(centres, seg_a, seg_b)
     dist = np.linalg.norm(centres[:, None, :] - foot, axis=2)
     nearest = np.argmin(dist, axis=1)
     base = foot[np.arange(n), nearest]
