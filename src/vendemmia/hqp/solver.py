@@ -64,14 +64,14 @@ always finite and in the box: every level's solution is clipped into it (DAQP ho
 bounds to its tolerance in its own scaling only, which is loose in ``x`` along directions of
 curvature ``ε``).
 
-This module is the cascade itself (≈ 700 lines with this docstring): the loop over the
-levels, one level's QP (its cost, constraints and DAQP call), the holds it leaves for the
-levels below and the path of the active-set check. They share the solver's store of held
+This module is the cascade itself: the loop over the levels and the solver's store of held
 rows and bound vectors, whose invariant (the bounds of every level a prefix of the vectors,
-its held rows a prefix of the store: views, not copies) is kept in one place. A level's
-workspace (:mod:`~vendemmia.hqp.workspace`), the fallbacks after a refused answer
-(:mod:`~vendemmia.hqp.fallbacks`) and a level's values (:mod:`~vendemmia.hqp.level_values`)
-live in their own modules.
+its held rows a prefix of the store: views, not copies) is kept in one place. One level's QP
+(its cost, constraints, DAQP call and the holds it leaves: :mod:`~vendemmia.hqp.level_qp`),
+the fallbacks after a refused answer (:mod:`~vendemmia.hqp.fallbacks`), the path of the
+active-set check (:mod:`~vendemmia.hqp.active_set_path`), a level's workspace
+(:mod:`~vendemmia.hqp.workspace`) and its values (:mod:`~vendemmia.hqp.level_values`) live in
+their own modules, the first three as methods of :class:`HierarchicalSolver`.
 """
 
 from __future__ import annotations
@@ -79,9 +79,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from time import perf_counter
-from typing import NamedTuple
 
-import daqp
+import daqp  # noqa: F401 (the QP library of the cascade, reachable as solver.daqp)
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -91,61 +90,33 @@ from vendemmia.hqp.active_set import (
     AT_UPPER,
     DAQP_INF,
     FREE,
-    MIN_RELATIVE_EPS,
-    clamp_and_certify,
     clamp_box,
 )
-from vendemmia.hqp.fallbacks import LevelFallbacks
+from vendemmia.hqp.active_set_path import ActiveSetPath, CheckBuffers
 from vendemmia.hqp.level import Level
+from vendemmia.hqp.level_qp import LevelQp
 from vendemmia.hqp.level_values import (
-    DAQP_OPTIMAL,
     Accepted,
     LevelSolution,
     Slack,
-    accept_solution,
-    daqp_reason,
     equilibrated,
-    inverse_row_norms,
     leaves_no_slack,
     level_size,
     level_slack,
 )
 from vendemmia.hqp.result import HqpResult, LevelReport, LevelStatus
 from vendemmia.hqp.workspace import Workspace
-from vendemmia.validation import FloatArray, as_positive, is_plain_float_array, real_array
+from vendemmia.validation import FloatArray, as_positive, real_array
 
 __all__ = ["CheckBuffers", "HierarchicalSolver"]
 
 _OPTIMAL = LevelStatus.OPTIMAL
 _RELAXED = LevelStatus.RELAXED
 _FAILED = LevelStatus.SOLVER_FAILED
-# A held inequality band narrower than this (normalised) gets stiffness like an equality row:
-# the stiffness then changes the cost by at most ½(1e-6)² per row.
-_THIN_BAND = 1e-6
-# A held inequality row whose optimal slack exceeds this (relative) is violated, hence pinned.
-_PINNED = 1e-6
 # DAQP's proximal regularisation for the fallback (see HierarchicalSolver.__init__); DAQP
 # raises it to 3e-6 times the largest curvature anyway.
 _EPS_PROX = 1e-6
 _STRONG_EPS_PROX = 1e-3  # the last resort
-
-
-def _is_vector(value: object, n: int) -> bool:
-    """A C-contiguous, writeable float64 (n,) array already: the kind the compiled check has
-    a version for (the hot path skips the conversion)."""
-    return is_plain_float_array(value) and value.shape == (n,)  # type: ignore[union-attr]
-
-
-class CheckBuffers(NamedTuple):
-    """The solver's arrays for the active-set check (see :meth:`HierarchicalSolver.
-    check_buffers`): the clamped box, the guesses and solutions per level and the level
-    norms (the check's ε and δ are the solver's ``regularization`` and ``hold_tolerance``)."""
-
-    box_lower: FloatArray
-    box_upper: FloatArray
-    guess: np.ndarray
-    x_levels: FloatArray
-    norms2: FloatArray
 
 
 def _remember_active_set(state: np.ndarray, solution: LevelSolution, satisfied: bool,
@@ -171,7 +142,7 @@ def _report(level: Level, slack: Slack, status: LevelStatus, solution: LevelSolu
                        math.sqrt(slack.in2), solution.iterations, elapsed, solution.reason)
 
 
-class HierarchicalSolver(LevelFallbacks):
+class HierarchicalSolver(LevelQp, ActiveSetPath):
     """Cascade of strict-priority QPs (paper Eq. 4) solved with persistent DAQP workspaces.
 
     Args:
@@ -379,324 +350,6 @@ class HierarchicalSolver(LevelFallbacks):
             solution = first_pass._replace(
                 reason=f"{solution.reason}; equilibrated: {first_pass.reason}")
         return solution, False
-
-    def _hold(self, level: Level, x: FloatArray, slack: Slack, stores: tuple, relaxed: bool,
-              widenable: list[slice]) -> tuple[int, int]:
-        """Append the rows of the solved ``level`` to the held rows, in bands of ``±δ``
-        around their values at ``x`` (shifted by the optimal slack ``w`` for inequality
-        rows), and the rows that cannot move to the stiff rows; return the new counts."""
-        n = self.n
-        held, stiff, neg_centre, k, k_s = stores
-        bl, bu = self._bl, self._bu
-        delta = self._delta
-        ax, w = slack.ax, slack.w
-        shared = stiff is held
-        first = n + k
-        Ae = level.eq_matrix
-        C = level.ineq_matrix
-        m_e = level._m_eq
-        m_i = level._m_ineq
-        if m_e:
-            inv = inverse_row_norms(Ae)  # (a zero row stays zero)
-            rows = np.multiply(Ae, inv[:, None], out=stiff[k_s : k_s + m_e])
-            if not shared:
-                held[k : k + m_e] = rows
-            centre = ax * inv
-            np.negative(centre, out=neg_centre[k_s : k_s + m_e])
-            np.subtract(centre, delta, out=bl[n + k : n + k + m_e])
-            np.add(centre, delta, out=bu[n + k : n + k + m_e])
-            k += m_e
-            k_s += m_e
-        if m_i:
-            inv = inverse_row_norms(C)
-            rows = np.multiply(C, inv[:, None], out=held[k : k + m_i])
-            # Shift the band by the optimal slack w*, in normalised units.
-            cl = level.ineq_lower
-            cu = level.ineq_upper
-            band = cl - w
-            band *= inv
-            np.subtract(band, delta, out=bl[n + k : n + k + m_i])
-            band = cu - w
-            band *= inv
-            np.add(band, delta, out=bu[n + k : n + k + m_i])
-            # Stiffness, as for equality rows, for the rows that cannot move: a (nearly)
-            # two-sided equality, l ≈ u, and a violated row (moving it towards its band
-            # would shrink the optimal slack w*). The threshold keeps the sub-1e-6
-            # violations that the Tikhonov term leaves on satisfiable rows out.
-            cx = C @ x
-            stuck = (cu - cl) * inv <= _THIN_BAND
-            stuck |= np.abs(w) > _PINNED * (1.0 + np.abs(cx))
-            stuck = np.flatnonzero(stuck)
-            if stuck.size:
-                stiff[k_s : k_s + stuck.size] = rows[stuck]
-                centre = cx[stuck] * inv[stuck]
-                np.negative(centre, out=neg_centre[k_s : k_s + stuck.size])
-                k_s += stuck.size
-            k += m_i
-        if relaxed:
-            widenable.append(slice(first, n + k))
-        return k, k_s
-
-    def _level_qp(self, ws: Workspace, level: Level, stores: tuple, x_prev: FloatArray | None,
-                  box: tuple[FloatArray, FloatArray], widenable: list[slice],
-                  refine: bool = False) -> LevelSolution:
-        """Solve one level's QP (module docstring) in the workspace ``ws``, the rows held so
-        far in ``stores``; DAQP first (warm), then the fallbacks of :meth:`_recover` and
-        :meth:`_null_space_qp`. A solution is accepted only when DAQP reports it optimal,
-        it is finite and it keeps every held row inside its band (:func:`accept_solution`). With
-        ``refine`` (an infeasible level of widely spread row scales), a solution whose ε was
-        raised above the solver's is refined (:meth:`_refine`), and the exact solve of
-        :meth:`_null_space_qp` replaces it if its slack is lower."""
-        k = stores[3]
-        if ws.key != (level._m_eq, level._m_ineq, k, stores[4]):
-            ws.allocate(self.n, level._m_eq, level._m_ineq, k, stores[4], self.regularization)
-        H, f = self._level_cost(ws, level, stores)
-        A, lower, upper = self._level_constraints(ws, level, stores, widenable)
-        flag, z, iterations, lam = self._daqp(ws, H, f, A, lower, upper)
-        accepted = None
-        if flag == DAQP_OPTIMAL:
-            accepted = accept_solution(z[: self.n] if level._m_ineq else z, level,
-                                       A[:k, : self.n], lower, upper, box)
-        if accepted is not None and refine:
-            accepted = self._refined(ws, level, accepted, H, f, A[:k, : self.n], lower, upper,
-                                     stores, x_prev, box)
-        if accepted is not None:
-            ws.note_success()
-            self._keep_widened_holds(lower, upper, k)
-            return LevelSolution(accepted, iterations, lam, "")
-        retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev, box,
-                              looser=False)
-        if retry is None:  # exact, before any hold is loosened
-            retry = self._null_space_qp(level, stores, lower, upper, x_prev, box)
-        if retry is None:
-            retry = self._recover(ws, level, H, f, A, upper, lower, k, widenable, x_prev,
-                                  box, looser=True)
-        if retry is None:
-            return LevelSolution(None, iterations, None,
-                                 f"DAQP {daqp_reason(flag)}; every fallback failed")
-        accepted, iterations = retry
-        self._keep_widened_holds(lower, upper, k)
-        return LevelSolution(accepted, iterations, None, "")
-
-    def _keep_widened_holds(self, lower: FloatArray, upper: FloatArray, k: int) -> None:
-        """A solution that satisfies widened holds only (``lower``/``upper`` copies of the
-        bound vectors): keep those bands for the levels below."""
-        if lower.base is not self._bl and k:
-            n = self.n
-            self._bl[n : n + k] = lower[n : n + k]
-            self._bu[n : n + k] = upper[n : n + k]
-
-    def _level_cost(self, ws: Workspace, level: Level, stores: tuple,
-                    ) -> tuple[FloatArray, FloatArray]:
-        """The level's Hessian and gradient: [H; f] = augᵀ aug[:, :n] with aug = [√ε I, 0;
-        A, −b; Â_stiff, −ĉ_stiff], the last block the stiffness term over the held rows that
-        cannot move (module docstring)."""
-        n = self.n
-        _, stiff, neg_centre, _, k_s = stores
-        aug = ws.aug
-        m_e = level._m_eq
-        if m_e:
-            aug[n : n + m_e, :n] = level.eq_matrix
-            np.negative(level.eq_target, out=aug[n : n + m_e, n])
-            # ε, but at least MIN_RELATIVE_EPS times the mean curvature ‖A‖²_F / n: with
-            # large rows (a Jacobian times a gain of 1e4, say) an absolute ε would sink
-            # below the rounding of AᵀA and leave H numerically singular.
-            eps = max(self.regularization,
-                      MIN_RELATIVE_EPS * float(np.vdot(level.eq_matrix, level.eq_matrix)) / n)
-            if eps != ws.eps:
-                ws.diagonal[:] = math.sqrt(eps)
-                ws.eps = eps
-        if k_s:
-            aug[n + m_e :, :n] = stiff[:k_s]
-            aug[n + m_e :, n] = neg_centre[:k_s]
-        gram = ws.gram
-        np.matmul(aug.T, ws.cols, out=gram)
-        if not level._m_ineq:
-            return gram[:n], gram[n]
-        ws.hess[:n, :n] = gram[:n]
-        ws.grad[:n] = gram[n]
-        return ws.hess, ws.grad
-
-    def _level_constraints(self, ws: Workspace, level: Level, stores: tuple,
-                           widenable: list[slice]) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The level's constraint rows and their bounds (after the box's simple bounds): the
-        held rows, then the level's own rows [C, I]; the holds widened while the workspace
-        needs it (see :meth:`_recover`)."""
-        n = self.n
-        held, k = stores[0], stores[3]
-        bl, bu = self._bl, self._bu
-        if level._m_ineq:
-            A = ws.rows
-            A[:k, :n] = held[:k]
-            A[k:, :n] = level.ineq_matrix
-            end = n + k + level._m_ineq
-            bl[n + k : end] = level.ineq_lower
-            bu[n + k : end] = level.ineq_upper
-        else:
-            A = held[:k]
-            end = n + k
-        lower, upper = bl[:end], bu[:end]
-        if ws.widen > 1.0 and widenable:
-            extra = (ws.widen - 1.0) * self.hold_tolerance
-            lower, upper = lower.copy(), upper.copy()
-            for rows in widenable:
-                lower[rows] -= extra
-                upper[rows] += extra
-        return A, lower, upper
-
-    def _daqp(self, ws: Workspace, H: FloatArray, f: FloatArray, A: FloatArray,
-              lower: FloatArray, upper: FloatArray,
-              ) -> tuple[int, FloatArray | None, int, FloatArray | None]:
-        """DAQP on the level in its workspace's model (set up afresh, or updated in place
-        and so warm-started): its exit flag, solution, iterations and multipliers."""
-        model = ws.model
-        if model is None:
-            model = ws.model = daqp.Model()
-            model.settings = self._settings
-            flag = model.setup(H, f, A, upper, lower, ws.sense)[0]
-        elif lower.shape[0] > self.n:
-            flag = model.update(H=H, f=f, A=A, bupper=upper, blower=lower)
-        else:  # no constraint rows: DAQP fails to update an empty matrix
-            flag = model.update(H=H, f=f, bupper=upper, blower=lower)
-        if flag < 0:
-            return flag, None, 0, None
-        z, _, flag, info = model.solve()
-        return flag, z, info["iterations"], info["lam"]
-
-    def _refined(self, ws: Workspace, level: Level, accepted: Accepted, H: FloatArray,
-                 f: FloatArray, held_rows: FloatArray, lower: FloatArray, upper: FloatArray,
-                 stores: tuple, x_prev: FloatArray | None, box: tuple[FloatArray, FloatArray],
-                 ) -> Accepted:
-        """An infeasible level of widely spread row scales, the one case where DAQP's optimum
-        is inaccurate (ill-conditioned in its own scaling): a raised ε's bias removed
-        (:meth:`_refine`), then the exact solve in the null space of the holds tried too,
-        and the lower slack kept."""
-        if ws.eps > self.regularization:
-            accepted = self._refine(ws.model, level, ws.eps, accepted, H, f, held_rows, lower,
-                                    upper, box)
-        exact = self._null_space_qp(level, stores, lower, upper, x_prev, box)
-        if exact is not None and exact[0].slack.value < accepted.slack.value:
-            return exact[0]
-        return accepted
-
-    def solve_stacked(
-        self,
-        rows: FloatArray,
-        targets: FloatArray,
-        offsets: np.ndarray,
-        names: Sequence[str],
-        lower: FloatArray,
-        upper: FloatArray,
-        *,
-        check: bool = True,
-    ) -> HqpResult:
-        """Solve an all-equality hierarchy given as stacked rows, for a caller that built
-        them itself (a control tick): level ``i`` is ``rows[offsets[i]:offsets[i + 1]] x =
-        targets[...]``, called ``names[i]``; ``offsets`` is an int64 array of h + 1 entries.
-
-        The arrays must be finite float64 with ``n`` columns, the box as in :meth:`solve`
-        (it is checked). The same solution as :meth:`solve` on the same levels; the levels
-        are built (and validated) only when the active-set check does not settle it;
-        ``check=False`` skips the check (the caller ran it, see :meth:`check_buffers`).
-        """
-        n = self.n
-        lo = lower if _is_vector(lower, n) else self._box("lower", lower)
-        hi = upper if _is_vector(upper, n) else self._box("upper", upper)
-        h = len(names)
-        if check and self._guess.shape[0] == h:
-            result = self._certify(rows, targets, offsets, names, lo, hi)
-            if result is not None:
-                return result
-        levels = [
-            Level(name, eq_matrix=rows[a:b], eq_target=targets[a:b])
-            for name, a, b in zip(names, offsets[:-1].tolist(), offsets[1:].tolist(), strict=True)
-        ]
-        return self._solve(levels, lo, hi, False)
-
-    def _certify_levels(
-        self, levels: Sequence[Level], box_lo: FloatArray, box_hi: FloatArray
-    ) -> HqpResult | None:
-        """:meth:`_certify` for Level objects (stacked into the solver's buffers)."""
-        h = len(levels)
-        if self._guess.shape[0] != h:
-            return None
-        rows = self._stacked_rows
-        targets = self._stacked_targets
-        if self._offsets.shape[0] != h + 1:
-            self._offsets = np.zeros(h + 1, dtype=np.int64)
-        offsets = self._offsets
-        m = 0
-        for index, level in enumerate(levels):
-            m_e = level._m_eq
-            rows[m : m + m_e] = level.eq_matrix
-            targets[m : m + m_e] = level.eq_target
-            m += m_e
-            offsets[index + 1] = m
-        names = [level.name for level in levels]
-        return self._certify(rows[:m], targets[:m], offsets, names, box_lo, box_hi)
-
-    def _certify(
-        self,
-        rows: FloatArray,
-        targets: FloatArray,
-        offsets: np.ndarray,
-        names: Sequence[str],
-        box_lo: FloatArray,
-        box_hi: FloatArray,
-    ) -> HqpResult | None:
-        """The solution of an all-equality hierarchy if the active sets of the last solve
-        still hold at every level (checked exactly, see :mod:`vendemmia.hqp.active_set`),
-        else None. The box (infinities allowed) is checked and clamped here."""
-        h = len(names)
-        if self._guess.shape[0] != h:
-            return None
-        buffers = self.check_buffers(h)
-        start = perf_counter()
-        done = clamp_and_certify(
-            box_lo, box_hi, buffers.box_lower, buffers.box_upper, rows, targets, offsets,
-            self.regularization, self.hold_tolerance, buffers.guess, buffers.x_levels,
-            buffers.norms2,
-        )
-        elapsed = (perf_counter() - start) / h
-        if done < 0:
-            self._reject_box(box_lo, box_hi)
-        if done < h:
-            return None
-        return self.certified_result(names, elapsed)
-
-    def check_buffers(self, h: int) -> CheckBuffers:
-        """The arrays of the active-set check for a hierarchy of ``h`` levels, for a caller
-        that runs :func:`~vendemmia.hqp.active_set.clamp_and_certify` in its own compiled
-        code (a control tick) and then calls :meth:`certified_result` or, when the check did
-        not settle it, :meth:`solve_stacked` with ``check=False``."""
-        buffers = self._check
-        if (
-            buffers is not None
-            and buffers.guess is self._guess
-            and buffers.x_levels.shape[0] == h
-            and buffers.box_lower.base is self._bl
-        ):
-            return buffers
-        n = self.n
-        if self._guess.shape[0] != h:
-            self._guess = np.zeros((h, n), dtype=np.int8)
-        if self._x_levels.shape[0] != h:
-            self._x_levels = np.empty((h, n))
-            self._norms2 = np.empty((h, 2))
-        self._check = CheckBuffers(self._bl[:n], self._bu[:n], self._guess, self._x_levels,
-                                   self._norms2)
-        return self._check
-
-    def has_guess(self, h: int) -> bool:
-        """Whether the solver holds active sets of a hierarchy of ``h`` levels from an
-        earlier solve (else :meth:`solve` goes straight to the DAQP cascade)."""
-        return self._guess.shape[0] == h
-
-    def certified_result(self, names: Sequence[str], solve_time_s: float) -> HqpResult:
-        """The result of a hierarchy the active-set check settled (in :meth:`check_buffers`),
-        each level reporting ``solve_time_s`` and no QP iterations."""
-        return HqpResult.from_norms(self._x_levels[len(names) - 1].copy(), names,
-                                    self._norms2.tolist(), self.slack_tolerance, solve_time_s)
 
     def _box(self, field: str, value: ArrayLike) -> FloatArray:
         box = real_array(field, value)  # real numbers only: no booleans, no complex
