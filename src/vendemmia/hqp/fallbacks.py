@@ -33,6 +33,16 @@ _WIDENINGS = (10.0, 100.0, 1000.0)
 _REFINEMENTS = 4
 
 
+def _widened(lower: FloatArray, upper: FloatArray, widenable: list[slice],
+             extra: float) -> tuple[FloatArray, FloatArray]:
+    """Copies of the bounds with the rows of ``widenable`` widened by ``extra`` each way."""
+    lower, upper = lower.copy(), upper.copy()
+    for rows in widenable:
+        lower[rows] -= extra
+        upper[rows] += extra
+    return lower, upper
+
+
 class LevelFallbacks:
     """The fallbacks of the module docstring, as methods of the solver (they read its
     ``n``, tolerances, DAQP settings and box)."""
@@ -91,37 +101,12 @@ class LevelFallbacks:
         """
         n = self.n
         ws.model = None
-        delta = self.hold_tolerance
         held = slice(n, n + n_held)
-        base_lo, base_hi = blower, bupper
-        if n_held and x_prev is not None:
-            values = A[:n_held, :n] @ x_prev
-            base_lo, base_hi = blower.copy(), bupper.copy()
-            np.minimum(base_lo[held], values - delta, out=base_lo[held])
-            np.maximum(base_hi[held], values + delta, out=base_hi[held])
-        semidefinite = H.copy()
-        semidefinite[range(n), range(n)] -= ws.eps  # the ε of this level
-        # (settings, Hessian, bounds, hold widening factor)
-        attempts: list[tuple[dict, FloatArray, tuple, float]] = [
-            (self._settings, H, (blower, bupper), ws.widen),
-            (self._settings, H, (base_lo, base_hi), ws.widen),
-            (self._proximal_settings, H, (base_lo, base_hi), ws.widen),
-        ]
-        if looser:
-            attempts = [
-                (self._settings, H, (base_lo, base_hi), wider)
-                for wider in _WIDENINGS
-                if wider > ws.widen and widenable
-            ]
-            attempts.append((self._settings, semidefinite, (base_lo, base_hi), ws.widen))
-            attempts.append((self._strong_proximal_settings, H, (base_lo, base_hi), ws.widen))
+        attempts = self._recovery_attempts(ws, H, A, bupper, blower, n_held, widenable,
+                                           x_prev, looser)
         for settings, hessian, (lo, hi), factor in attempts:
             if factor > ws.widen:
-                extra = (factor - ws.widen) * delta
-                lo, hi = lo.copy(), hi.copy()
-                for rows in widenable:
-                    lo[rows] -= extra
-                    hi[rows] += extra
+                lo, hi = _widened(lo, hi, widenable, (factor - ws.widen) * self.hold_tolerance)
             model = daqp.Model()
             model.settings = settings
             if model.setup(hessian, f, A, hi, lo, ws.sense)[0] < 0:
@@ -151,6 +136,47 @@ class LevelFallbacks:
                 ws.calm = 0
             return accepted, info["iterations"]
         return None
+
+    def _recovery_attempts(
+        self,
+        ws: Workspace,
+        H: FloatArray,
+        A: FloatArray,
+        bupper: FloatArray,
+        blower: FloatArray,
+        n_held: int,
+        widenable: list[slice],
+        x_prev: FloatArray | None,
+        looser: bool,
+    ) -> list[tuple[dict, FloatArray, tuple, float]]:
+        """The attempts of :meth:`_recover` (1–3, or 4–6 ``looser``), each as (DAQP settings,
+        Hessian, (lower, upper) bounds, hold widening factor); the held bands stretched to
+        contain the previous iterate ``x_prev`` from attempt 2 on."""
+        n = self.n
+        delta = self.hold_tolerance
+        held = slice(n, n + n_held)
+        base_lo, base_hi = blower, bupper
+        if n_held and x_prev is not None:
+            values = A[:n_held, :n] @ x_prev
+            base_lo, base_hi = blower.copy(), bupper.copy()
+            np.minimum(base_lo[held], values - delta, out=base_lo[held])
+            np.maximum(base_hi[held], values + delta, out=base_hi[held])
+        semidefinite = H.copy()
+        semidefinite[range(n), range(n)] -= ws.eps  # the ε of this level
+        if not looser:
+            return [
+                (self._settings, H, (blower, bupper), ws.widen),
+                (self._settings, H, (base_lo, base_hi), ws.widen),
+                (self._proximal_settings, H, (base_lo, base_hi), ws.widen),
+            ]
+        attempts: list[tuple[dict, FloatArray, tuple, float]] = [
+            (self._settings, H, (base_lo, base_hi), wider)
+            for wider in _WIDENINGS
+            if wider > ws.widen and widenable
+        ]
+        attempts.append((self._settings, semidefinite, (base_lo, base_hi), ws.widen))
+        attempts.append((self._strong_proximal_settings, H, (base_lo, base_hi), ws.widen))
+        return attempts
 
     def _refine(self, model: daqp.Model, level: Level, eps: float, accepted: Accepted,
                 H: FloatArray, f: FloatArray, held_rows: FloatArray, lower: FloatArray,

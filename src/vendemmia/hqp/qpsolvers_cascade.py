@@ -119,29 +119,7 @@ def solve_cascade(
     box_g, box_h = _two_sided(np.eye(n), lo, hi)
 
     for level in levels:
-        m_e, m_i = level.n_eq, level.n_ineq
-        n_z = n + m_e + m_i
-        P = np.diag(np.concatenate([np.full(n, eps), np.ones(m_e + m_i)]))
-        q = np.zeros(n_z)
-        blocks_g = [np.hstack([box_g, np.zeros((box_g.shape[0], m_e + m_i))])]
-        blocks_h = [box_h]
-        for g, h in zip(held_g, held_h, strict=True):
-            blocks_g.append(np.hstack([g, np.zeros((g.shape[0], m_e + m_i))]))
-            blocks_h.append(h)
-        A_eq = b_eq = None
-        if m_e:
-            assert level.eq_matrix is not None and level.eq_target is not None
-            A_eq = np.hstack([level.eq_matrix, -np.eye(m_e), np.zeros((m_e, m_i))])
-            b_eq = level.eq_target
-        if m_i:
-            assert level.ineq_matrix is not None
-            assert level.ineq_lower is not None and level.ineq_upper is not None
-            rows = np.hstack([level.ineq_matrix, np.zeros((m_i, m_e)), np.eye(m_i)])
-            g, h = _two_sided(rows, level.ineq_lower, level.ineq_upper)
-            blocks_g.append(g)
-            blocks_h.append(h)
-        G = np.vstack(blocks_g)
-        h = np.concatenate(blocks_h)
+        P, q, G, h, A_eq, b_eq = _level_problem(level, n, eps, box_g, box_h, held_g, held_h)
         if solver == "osqp":  # OSQP takes sparse matrices (it would convert them anyway)
             P, G = sparse.csc_matrix(P), sparse.csc_matrix(G)
             if A_eq is not None:
@@ -164,25 +142,63 @@ def solve_cascade(
         failed.append(not ok)
         if not ok:
             continue
-        # Hold the level at its optimal slack.
-        if m_e:
-            assert level.eq_matrix is not None
-            widths = delta * np.linalg.norm(level.eq_matrix, axis=1)
-            centre = level.eq_matrix @ x
-            g, h = _two_sided(level.eq_matrix, centre - widths, centre + widths)
-            held_g.append(g)
-            held_h.append(h)
-        if m_i:
-            assert level.ineq_matrix is not None
-            assert level.ineq_lower is not None and level.ineq_upper is not None
-            cx = level.ineq_matrix @ x
-            w = np.clip(cx, level.ineq_lower, level.ineq_upper) - cx
-            widths = delta * np.linalg.norm(level.ineq_matrix, axis=1)
-            g, h = _two_sided(
-                level.ineq_matrix,
-                level.ineq_lower - w - widths,
-                level.ineq_upper - w + widths,
-            )
-            held_g.append(g)
-            held_h.append(h)
+        _hold(level, x, delta, held_g, held_h)
     return CascadeResult(x, tuple(norms), tuple(failed))
+
+
+def _level_problem(
+    level: Level, n: int, eps: float, box_g: FloatArray, box_h: FloatArray,
+    held_g: list[FloatArray], held_h: list[FloatArray],
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray | None,
+           FloatArray | None]:
+    """The level's QP in ``z = [x; w_e; w_i]`` (module docstring) as ``qpsolvers`` takes it:
+    ``(P, q, G, h, A_eq, b_eq)``, the box and the held rows of the levels above in ``G z ≤
+    h`` (``A_eq``, ``b_eq`` None without equality rows)."""
+    m_e, m_i = level.n_eq, level.n_ineq
+    n_z = n + m_e + m_i
+    P = np.diag(np.concatenate([np.full(n, eps), np.ones(m_e + m_i)]))
+    q = np.zeros(n_z)
+    blocks_g = [np.hstack([box_g, np.zeros((box_g.shape[0], m_e + m_i))])]
+    blocks_h = [box_h]
+    for g, h in zip(held_g, held_h, strict=True):
+        blocks_g.append(np.hstack([g, np.zeros((g.shape[0], m_e + m_i))]))
+        blocks_h.append(h)
+    A_eq = b_eq = None
+    if m_e:
+        assert level.eq_matrix is not None and level.eq_target is not None
+        A_eq = np.hstack([level.eq_matrix, -np.eye(m_e), np.zeros((m_e, m_i))])
+        b_eq = level.eq_target
+    if m_i:
+        assert level.ineq_matrix is not None
+        assert level.ineq_lower is not None and level.ineq_upper is not None
+        rows = np.hstack([level.ineq_matrix, np.zeros((m_i, m_e)), np.eye(m_i)])
+        g, h = _two_sided(rows, level.ineq_lower, level.ineq_upper)
+        blocks_g.append(g)
+        blocks_h.append(h)
+    return P, q, np.vstack(blocks_g), np.concatenate(blocks_h), A_eq, b_eq
+
+
+def _hold(level: Level, x: FloatArray, delta: float, held_g: list[FloatArray],
+          held_h: list[FloatArray]) -> None:
+    """Hold the solved ``level`` at its optimal slack at ``x``: append its rows, in bands of
+    half-width ``δ`` (times each row's norm), to ``held_g``/``held_h`` (``G x ≤ h``)."""
+    if level.n_eq:
+        assert level.eq_matrix is not None
+        widths = delta * np.linalg.norm(level.eq_matrix, axis=1)
+        centre = level.eq_matrix @ x
+        g, h = _two_sided(level.eq_matrix, centre - widths, centre + widths)
+        held_g.append(g)
+        held_h.append(h)
+    if level.n_ineq:
+        assert level.ineq_matrix is not None
+        assert level.ineq_lower is not None and level.ineq_upper is not None
+        cx = level.ineq_matrix @ x
+        w = np.clip(cx, level.ineq_lower, level.ineq_upper) - cx
+        widths = delta * np.linalg.norm(level.ineq_matrix, axis=1)
+        g, h = _two_sided(
+            level.ineq_matrix,
+            level.ineq_lower - w - widths,
+            level.ineq_upper - w + widths,
+        )
+        held_g.append(g)
+        held_h.append(h)

@@ -1,5 +1,9 @@
 """The CANOPIES Farming Robot as MJCF, written from primitive geoms (paper Section III-A).
 
+One module (≈ 420 lines) on purpose: the robot's numbers (dimensions, limits, gains, the
+tool's geometry) and the MJCF written from them are read side by side, each number next to
+the geometry it sets.
+
 Kinematic structure: a tracked mobile base (modelled as planar x, y, yaw joints; the tracks'
 no-sideways-slip constraint is a task of the controller), a torso with a revolute (yaw) and a
 prismatic (lift) joint, two 7-DoF arms each with a wrist force/torque sensor, a wrist RGB-D
@@ -147,15 +151,50 @@ def _camera_xml(name: str, pos: str) -> str:
     return f'<camera name="{name}" pos="{pos}" xyaxes="0 -1 0 0 0 1" fovy="{CAMERA_FOVY_DEG}"/>'
 
 
+def _gripper_xml(p: str) -> str:
+    """The gripper body of arm ``p`` (F/T site, palm, two fingers, scissors, TCP and blade
+    sites), indented to sit in the arm's last link."""
+    jaw_x = FT_TO_TCP - JAW_DEPTH
+    finger_y = JAW_HALF_OPENING + FINGER_HALF_THICKNESS
+    finger_size = (JAW_DEPTH / 2, FINGER_HALF_THICKNESS, JAW_HALF_HEIGHT)
+    finger = " ".join(f"{v:.4g}" for v in finger_size)
+    return f"""<body name="{p}_gripper" pos="{WRIST_TO_FT} 0 0" gravcomp="1">
+                        <site name="{p}_ft" size="0.01" rgba="1 0.5 0 1"/>
+                        <geom type="box" pos="0.04 0 0" size="0.04 0.05 0.03"
+                              rgba="0.15 0.35 0.15 1" mass="{GRIPPER_MASS - 0.2}"/>
+                        <body name="{p}_finger_a" pos="{jaw_x:.4f} {finger_y:.4f} 0">
+                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0"
+                                 range="{FINGER_RANGE}"
+                                 damping="2" armature="0.01"/>
+                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
+                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
+                        </body>
+                        <body name="{p}_finger_b" pos="{jaw_x:.4f} {-finger_y:.4f} 0">
+                          <joint name="{p}_finger_b" type="slide" axis="0 1 0"
+                                 range="{FINGER_RANGE}"
+                                 damping="2" armature="0.01"/>
+                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
+                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
+                        </body>
+                        <body name="{p}_scissors" pos="0.1 0 0.022">
+                          <joint name="{p}_scissors" type="hinge" axis="0 0 1"
+                                 range="{SCISSORS_RANGE}"
+                                 damping="0.5" armature="0.01"/>
+                          <geom type="box" pos="0.035 0 0" size="0.035 0.002 0.004"
+                                rgba="0.85 0.85 0.9 1" mass="0.1"
+                                conaffinity="{COLLIDE_STRUCTURE | COLLIDE_BUNCH}"/>
+                        </body>
+                        <site name="{p}_tcp" pos="{FT_TO_TCP} 0 0" size="0.008" rgba="1 0 0 1"/>
+                        <site name="{p}_blade" pos="{FT_TO_TCP} 0 {BLADE_OFFSET}" size="0.006"
+                              rgba="0 0 1 1"/>
+                      </body>"""
+
+
 def _arm_xml(side: str) -> str:
     sign = 1.0 if side == "left" else -1.0
     j = arm_joint_names(side)
     lim = ARM_POSITION_LIMITS
     p = side
-    jaw_x = FT_TO_TCP - JAW_DEPTH
-    finger_y = JAW_HALF_OPENING + FINGER_HALF_THICKNESS
-    finger_size = (JAW_DEPTH / 2, FINGER_HALF_THICKNESS, JAW_HALF_HEIGHT)
-    finger = " ".join(f"{v:.4g}" for v in finger_size)
     return f"""
       <body name="{p}_arm_mount" pos="0.05 {sign * ARM_MOUNT_LATERAL:.3f} {SHOULDER_HEIGHT}"
             gravcomp="1">
@@ -196,36 +235,7 @@ def _arm_xml(side: str) -> str:
                               mass="0.07"/>
                         {_camera_xml(f"{p}_wrist_camera", "0.013 0 0")}
                       </body>
-                      <body name="{p}_gripper" pos="{WRIST_TO_FT} 0 0" gravcomp="1">
-                        <site name="{p}_ft" size="0.01" rgba="1 0.5 0 1"/>
-                        <geom type="box" pos="0.04 0 0" size="0.04 0.05 0.03"
-                              rgba="0.15 0.35 0.15 1" mass="{GRIPPER_MASS - 0.2}"/>
-                        <body name="{p}_finger_a" pos="{jaw_x:.4f} {finger_y:.4f} 0">
-                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0"
-                                 range="{FINGER_RANGE}"
-                                 damping="2" armature="0.01"/>
-                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
-                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
-                        </body>
-                        <body name="{p}_finger_b" pos="{jaw_x:.4f} {-finger_y:.4f} 0">
-                          <joint name="{p}_finger_b" type="slide" axis="0 1 0"
-                                 range="{FINGER_RANGE}"
-                                 damping="2" armature="0.01"/>
-                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
-                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
-                        </body>
-                        <body name="{p}_scissors" pos="0.1 0 0.022">
-                          <joint name="{p}_scissors" type="hinge" axis="0 0 1"
-                                 range="{SCISSORS_RANGE}"
-                                 damping="0.5" armature="0.01"/>
-                          <geom type="box" pos="0.035 0 0" size="0.035 0.002 0.004"
-                                rgba="0.85 0.85 0.9 1" mass="0.1"
-                                conaffinity="{COLLIDE_STRUCTURE | COLLIDE_BUNCH}"/>
-                        </body>
-                        <site name="{p}_tcp" pos="{FT_TO_TCP} 0 0" size="0.008" rgba="1 0 0 1"/>
-                        <site name="{p}_blade" pos="{FT_TO_TCP} 0 {BLADE_OFFSET}" size="0.006"
-                              rgba="0 0 1 1"/>
-                      </body>
+                      {_gripper_xml(p)}
                     </body>
                   </body>
                 </body>
@@ -270,7 +280,24 @@ class RobotMjcf:
 
 def farming_robot_mjcf() -> RobotMjcf:
     """Return the MJCF fragments of the farming robot (see the module docstring)."""
-    body = f"""
+    defaults = f"""
+    <default class="robot">
+      <joint damping="0" armature="0.05" limited="auto"/>
+      <geom contype="{COLLIDE_ROBOT}" conaffinity="{ROBOT_CONAFFINITY}" group="2"
+            solref="{ROBOT_SOLREF}" solimp="{ROBOT_SOLIMP}"/>
+      <site group="3"/>
+    </default>"""
+    return RobotMjcf(
+        body=_robot_body_xml(),
+        actuators="\n    ".join(_actuators_xml()),
+        sensors="\n    ".join(_sensors_xml()),
+        defaults=defaults,
+    )
+
+
+def _robot_body_xml() -> str:
+    """The robot's top-level ``<body>``: base, torso, head and both arms."""
+    return f"""
   <body name="base" childclass="robot">
     <joint name="base_x" type="slide" axis="1 0 0"/>
     <joint name="base_y" type="slide" axis="0 1 0"/>
@@ -313,6 +340,10 @@ def farming_robot_mjcf() -> RobotMjcf:
     </body>
   </body>"""
 
+
+def _actuators_xml() -> list[str]:
+    """One velocity actuator per controlled joint, then each arm's finger and scissors
+    position servos."""
     actuators = []
     base_rates = {"base_x": BASE_LINEAR_SPEED, "base_y": BASE_LINEAR_SPEED,
                   "base_yaw": BASE_YAW_RATE}
@@ -342,7 +373,11 @@ def farming_robot_mjcf() -> RobotMjcf:
             f'<position name="{side}_scissors" joint="{side}_scissors" kp="20" '
             f'ctrlrange="0 {SCISSORS_TRAVEL}" forcerange="-10 10"/>'
         )
+    return actuators
 
+
+def _sensors_xml() -> list[str]:
+    """Each arm's wrist force and torque, then every joint's position and velocity."""
     sensors = []
     for side in ARMS:
         sensors.append(f'<force name="{side}_wrist_force" site="{side}_ft"/>')
@@ -350,20 +385,7 @@ def farming_robot_mjcf() -> RobotMjcf:
     for name in JOINT_NAMES:
         sensors.append(f'<jointpos name="{name}_pos" joint="{name}"/>')
         sensors.append(f'<jointvel name="{name}_vel" joint="{name}"/>')
-
-    defaults = f"""
-    <default class="robot">
-      <joint damping="0" armature="0.05" limited="auto"/>
-      <geom contype="{COLLIDE_ROBOT}" conaffinity="{ROBOT_CONAFFINITY}" group="2"
-            solref="{ROBOT_SOLREF}" solimp="{ROBOT_SOLIMP}"/>
-      <site group="3"/>
-    </default>"""
-    return RobotMjcf(
-        body=body,
-        actuators="\n    ".join(actuators),
-        sensors="\n    ".join(sensors),
-        defaults=defaults,
-    )
+    return sensors
 
 
 def _velocity_actuator(joint: str, limit: float, kv: float, force: float) -> str:

@@ -106,6 +106,11 @@ def assemble_hierarchy(
     reading is not finite or beyond ±PHYSICAL_LIMIT, or a row is not finite (see
     :data:`BAD_READING_FIELDS`).
 
+    One compiled function of ≈ 130 lines, left whole: its body is ≈ 50 lines (the tasks'
+    arithmetic is in :mod:`vendemmia.tasks`, the redundancy rows in ``_redundancy_into``),
+    the rest its 33 arguments and their documentation, and splitting the kernel further
+    would move the tick's compiled code path for no reader's gain.
+
     Args:
         q: joint positions (rad or m), controlled-joint order (n,).
         model, data, qpos, qpos_index: the kinematics' MjModel and MjData (addresses), its
