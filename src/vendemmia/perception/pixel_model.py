@@ -9,7 +9,7 @@ class probabilities. Everything is vectorised NumPy/OpenCV.
 The weights below were fitted with :func:`fit_pixel_model` on pixels of rendered frames of the
 world (head views and wrist views at ≈ 0.3 m, every scenario, training seeds 10000–10039,
 disjoint from the test and evaluation seeds), the labels coming from the simulator's
-segmentation *at fitting time only*; ``vendemmia.perception.evaluation.refit_pixel_model``
+segmentation *at fitting time only*; ``vendemmia.perception.refit.refit_pixel_model``
 regenerates them. At run time nothing but the frame's colours is read.
 """
 
@@ -168,7 +168,7 @@ def fit_pixel_model(features: NDArray[np.float32], labels: NDArray[np.integer],
                       *(p.astype(np.float32) for p in params))
 
 
-# Fitted weights (see module docstring); regenerate with evaluation.refit_pixel_model().
+# Fitted weights (see module docstring); regenerate with refit.refit_pixel_model().
 PIXEL_MODEL_PARAMS: dict[str, list] = {
     "mean":
     [0.36555, 0.40204, 0.3612, 0.3297, 0.36734, 0.47062, 0.416, 0.40382, 0.6937],

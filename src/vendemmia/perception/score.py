@@ -11,7 +11,7 @@ The constants below were fitted with :func:`fit_logistic` (L2-regularised, Newto
 detections of rendered frames (head views and wrist views at ≈ 0.3 m, every scenario, seeds
 ``CALIBRATION_SEEDS`` — disjoint from the test seeds (< 100) and from the evaluation command's
 default seeds 0–49), labels from the simulator's ground truth *at fitting time only*.
-``vendemmia.perception.evaluation.refit_score_calibration()`` gathers the data and refits them.
+``vendemmia.perception.refit.refit_score_calibration()`` gathers the data and refits them.
 The peduncle constants come from data that includes, per scene, the target's side views from
 both sides (the second look's views, seen without knowing where the leaf is). The bunch
 constants are those of the fit before the side views were added: refit on the new data, they
