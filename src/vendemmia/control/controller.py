@@ -1,5 +1,9 @@
 """The shared controller: one strict-priority hierarchy per tick (paper Section II-B, III-C).
 
+One module (≈ 440 lines) on purpose: it is the public ``SharedController``, whose input
+checks, mode switches and outputs make one class; the tick's arithmetic is in the engines
+(``control/engine.py``, ``control/compiled/``) and the tasks (``tasks/``).
+
 Every tick it builds, from the robot's state and the planner's samples,
 
     box:      joint position limits (CBF, Eq. 9–12) ∩ joint velocity limits — hard

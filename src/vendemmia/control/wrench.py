@@ -1,5 +1,10 @@
 """Wrist force/torque processing: from a raw sensor reading to the paper's h (Eq. 14).
 
+One module (≈ 420 lines) on purpose: one wrist's processor (:class:`WrenchProcessor`: its
+bias, payload and filter state) and the bank that runs every wrist's in one compiled call
+(:class:`WrenchBank`) share the same compiled arithmetic and the processors' buffers, read in
+place.
+
 Reading convention (that of a 6-axis sensor between the arm and the tool): the wrench the
 arm exerts on the tool, in the sensor frame, torque about the sensor origin. At rest with
 nothing touching the tool it reads the tool's weight held up, +m·g upwards, plus a bias.

@@ -1,5 +1,9 @@
 """Exact check of a guessed active set for an all-equality hierarchy under a box (Eq. 4).
 
+One module (≈ 450 lines) on purpose: the check is one compiled algorithm whose steps are
+inlined into one kernel (``inline="always"``) and share its tuples of arrays; the steps are
+already separate functions, and moving them apart would change nothing but where to read them.
+
 In a control loop the hierarchy changes little from one tick to the next, and so does the set
 of joints that sit on their velocity bounds at each level of the cascade. Given, per level, a
 guess of that set (from the previous tick), the level's QP

@@ -1,5 +1,9 @@
 """The classical detector: colour/texture pixel classes, depth clustering, peduncle lines.
 
+One module (≈ 560 lines) on purpose: the detector's stages below are the methods of one
+class that share its configuration and the frame's intermediate masks and clusters; apart,
+every stage would take them all as arguments.
+
 1. *Pixel classes* (:mod:`~vendemmia.perception.pixel_model`) at half resolution, only on
    pixels with a depth reading within ``[min_range, max_range]`` (the sky, the far ground
    and anything out of the camera's range are skipped).

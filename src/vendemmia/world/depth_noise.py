@@ -1,5 +1,9 @@
 """A D435-like depth noise model, applied to clean metric z-depth.
 
+One module (≈ 470 lines) on purpose: the model's parameters and the compiled kernels that
+apply them (classification of the pixels, perturbation, highlights) are read together, each
+kernel being the model's formula written out step by step.
+
 Intel's stereo error formula gives the RMS depth error of an active stereo camera:
 
     σ(z) = z² · s / (f · B)

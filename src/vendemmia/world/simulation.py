@@ -1,5 +1,9 @@
 """The vineyard world: a MuJoCo simulation of the grape row, the robot and the operator.
 
+≈ 440 lines: the facade of the world, its physics step and the world's rules below; a third
+of it is the imports and re-exports of the names it has always offered (the jobs themselves
+are in the modules listed further down).
+
 ``VineyardSim.reset(scenario, seed)`` builds the scene, ``step(command)`` advances it by one
 control tick (dt = 2 ms, one physics step), ``render(camera)`` gives an RGB-D frame with its
 intrinsics and pose. Nothing succeeds by fiat:

@@ -2,17 +2,11 @@
 
 ``BunchHandling`` keeps, for one built scene, what the grippers and scissors were commanded,
 which bunch each gripper holds, which bunches are still on the vine, torn, harvested or
-dropped, and appends the events of each (``world/state.py``'s kinds) to the world's list:
-
-- a closing edge of the gripper (scissors) starts a grasp (cut), decided by the rules of
-  ``world/tool_rules.py`` once the tool has closed (≥ 90 % of its travel), or failed if it
-  could not close within ``TOOL_CLOSE_TIMEOUT``;
-- a grasp welds the gripper to the peduncle segment (or the bunch) with their current relative
-  pose; opening the gripper releases it;
-- a cut (or a tear, a peduncle pulled beyond ``WorldConfig.break_force``) removes the
-  peduncle's ``connect`` to the cane: the bunch is free;
-- a free bunch not held that stays slower than ``settle_speed`` (m/s) for ``settle_time`` (s)
-  is harvested if it lies in the crate (and is not torn), else dropped.
+dropped, and appends the events of each (``world/state.py``'s kinds) to the world's list. The
+rules are those of ``world/simulation.py``'s module docstring: a closing edge starts a grasp
+(cut), decided by ``world/tool_rules.py`` once the tool has closed (≥ 90 % of its travel) or
+failed after ``TOOL_CLOSE_TIMEOUT``; a cut or a tear frees the bunch; a free bunch at rest
+(slower than ``settle_speed`` for ``settle_time``) is harvested in the crate, else dropped.
 
 Positions are in the world frame (m) unless said to be in a TCP's frame.
 """
