@@ -1,6 +1,6 @@
 """The vineyard world: a MuJoCo simulation of the grape row, the robot and the operator.
 
-≈ 440 lines: the facade of the world, its physics step and the world's rules below; a third
+≈ 440 lines: the facade of the world, its physics step and the world's rules below; a fifth
 of it is the imports and re-exports of the names it has always offered (the jobs themselves
 are in the modules listed further down).
 
