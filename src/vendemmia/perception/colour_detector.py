@@ -24,7 +24,7 @@ every stage would take them all as arguments.
    depth (:func:`~vendemmia.perception.junction.depth_junction`): seen from aside, the cane
    passing behind the peduncle crosses its image line away from the junction. Farther away,
    the cane is found as a straight line of wood-coloured pixels crossing the peduncle's line
-   (:func:`~vendemmia.perception.localisation.cane_crossing`), and the line is trimmed at the
+   (:func:`~vendemmia.perception.image_lines.cane_crossing`), and the line is trimmed at the
    crossing (the peduncle's pixels go on above it, along the cane). The candidate's shape
    (length, width, tilt, gap to the bunch's top, the cane crossing, depth consistency with
    the bunch, agreement of the two cut-point estimates) is the feature vector of its score.

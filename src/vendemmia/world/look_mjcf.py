@@ -1,6 +1,6 @@
 """MJCF of a scene's look (:class:`~vendemmia.world.look.SceneLook`) and its in-memory assets.
 
-Names (the segmentation classes follow from them, see ``VineyardSim._classify_geoms``):
+Names (the segmentation classes follow from them, see ``world/rendering.py``'s ``classify_geoms``):
 
 - ``bunch{i}_grapes{t}``: the berries of bunch ``i``'s colour group ``t``, one mesh each;
   ``bunch{i}_stalks``: its rachis branches and pedicels (one mesh); on the bunch's body, mass
