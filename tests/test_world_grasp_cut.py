@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vendemmia.geometry import look_at_rotation, quat_to_matrix, rotation_exp
-from vendemmia.robot.farming_robot import BLADE_REACH, GRIP_DEPTH
+from vendemmia.robot.farming_robot import BLADE_REACH, FINGER_TRAVEL, GRIP_DEPTH
 from vendemmia.robot.tool import cut_pose, horizontal_approach
 from vendemmia.world.reach import tool_pose
 from vendemmia.world.simulation import VineyardSim, command
@@ -185,3 +185,37 @@ def test_tools_move_as_one_and_rest_off_their_stops() -> None:
         sim.step(command(grippers={"left": True}, scissors={"right": True}))
     assert sim.data.nefc == 0
     sim.close()
+
+
+def test_fingers_blocked_then_freed_close_on_the_stem_between_them() -> None:
+    # Something stops the fingers short (here a stop on finger a at 30 % of its travel):
+    # they say so once; when it gives way they close, and what is then between the jaws is
+    # held (the tool stays commanded closed: a real gripper does not forget it was closing).
+    sim = VineyardSim(scenario="visible", seed=3)
+    target = sim.ground_truth().target_bunch
+    _place(sim, *_true_cut_pose(sim))
+    joint = sim.model.joint(f"{ARM}_finger_a").id
+    free_range = sim.model.jnt_range[joint].copy()
+    sim.model.jnt_range[joint, 1] = 0.3 * FINGER_TRAVEL
+    state = _run(sim, 400, grippers={ARM: True})  # 0.8 s, past the tools' 0.5 s
+    (blocked,) = _events(state, GRASP_FAILED)
+    assert "blocked at" in blocked.detail and state.held[ARM] is None
+    sim.model.jnt_range[joint] = free_range
+    state = _run(sim, 200, grippers={ARM: True})
+    assert state.held[ARM] == target.index
+    assert len(_events(state, GRASP_OK)) == 1 and len(_events(state, GRASP_FAILED)) == 1
+
+
+def test_fingers_blocked_then_freed_on_nothing_fail_once() -> None:
+    sim = VineyardSim(scenario="visible", seed=3)
+    position, rotation = _true_cut_pose(sim)
+    _place(sim, position - (GRIP_DEPTH + 0.02) * rotation[:, 0], rotation)  # stem in front
+    joint = sim.model.joint(f"{ARM}_finger_a").id
+    free_range = sim.model.jnt_range[joint].copy()
+    sim.model.jnt_range[joint, 1] = 0.3 * FINGER_TRAVEL
+    _run(sim, 400, grippers={ARM: True})
+    sim.model.jnt_range[joint] = free_range
+    state = _run(sim, 200, grippers={ARM: True})
+    assert state.held[ARM] is None
+    (failed,) = _events(state, GRASP_FAILED)
+    assert "blocked" in failed.detail

@@ -113,6 +113,7 @@ class BunchHandling:
         self._cut_pending = {a: False for a in ARMS}
         self.closing = False  # some grasp or cut pending
         self._closing_since: dict[tuple[str, str], float] = {}  # s, (arm, tool) → start
+        self._blocked: set[tuple[str, str]] = set()  # (arm, tool) said to be blocked
         self.wake: set[int] = set()
 
     @property
@@ -130,6 +131,7 @@ class BunchHandling:
             if close_g and not self.gripper_cmd[arm]:
                 self._grasp_pending[arm] = True
                 self._closing_since[arm, "fingers"] = float(self._data.time)
+                self._blocked.discard((arm, "fingers"))
             if not close_g and self.gripper_cmd[arm]:
                 self._grasp_pending[arm] = False
                 self._release(arm)
@@ -139,6 +141,7 @@ class BunchHandling:
             if close_s and not self.scissors_cmd[arm]:
                 self._cut_pending[arm] = True
                 self._closing_since[arm, "scissors"] = float(self._data.time)
+                self._blocked.discard((arm, "scissors"))
             if not close_s:
                 self._cut_pending[arm] = False
             self.scissors_cmd[arm] = close_s
@@ -158,8 +161,10 @@ class BunchHandling:
 
     def _closed(self, arm: str, tool: str) -> bool:
         """Whether ``arm``'s closing ``tool`` ("fingers" or "scissors") has closed (then its
-        rule decides); one that could not close in ``TOOL_CLOSE_TIMEOUT`` is blocked by
-        something too big or too hard between its jaws: the attempt fails, saying so."""
+        rule decides). One that could not close in ``TOOL_CLOSE_TIMEOUT`` is blocked by
+        something too big or too hard between its jaws, and says so once; it stays commanded
+        closed, and if what blocked it slips away it closes on what is then between its
+        jaws (its rule decides then, as for any closing)."""
         if tool == "fingers":  # the least-closed finger: one held off holds the jaws open
             travel = float(self._data.qpos[self.finger_q[arm]].min()) / GRIPPER_CLOSED
             kind = GRASP_FAILED
@@ -167,15 +172,13 @@ class BunchHandling:
             travel, kind = self._data.qpos[self.scissors_q[arm]] / SCISSORS_CLOSED, CUT_FAILED
         if travel >= 0.9:
             return True
-        if self._data.time - self._closing_since[arm, tool] > TOOL_CLOSE_TIMEOUT:
+        if ((arm, tool) not in self._blocked
+                and self._data.time - self._closing_since[arm, tool] > TOOL_CLOSE_TIMEOUT):
+            self._blocked.add((arm, tool))
             self._events.append(Event(self.time, kind, f"{arm} {tool} blocked at "
                                       f"{travel:.0%} of their travel after "
                                       f"{TOOL_CLOSE_TIMEOUT:.1f} s (something between them "
                                       "stops them)", arm=arm))
-            if tool == "fingers":
-                self._grasp_pending[arm] = False
-            else:
-                self._cut_pending[arm] = False
         return False
 
     def _any_tool_pending(self) -> bool:
@@ -240,16 +243,14 @@ class BunchHandling:
                                               cfg.grasp_tolerance, cfg.grasp_angle_tolerance)))
         best = self._best(verdicts)
         if best is None:
-            self._events.append(Event(self.time, GRASP_FAILED,
-                                      f"{arm} closed on nothing (no bunch within reach)",
-                                      arm=arm))
+            self._tool_failed(arm, "fingers", GRASP_FAILED,
+                              f"{arm} closed on nothing (no bunch within reach)")
             return
         index, verdict = best
         name = self._spec.bunches[index].name
         if not verdict.ok:
-            self._events.append(Event(self.time, GRASP_FAILED,
-                                      f"{arm} closed on nothing: {name}'s stem "
-                                      f"{verdict.reason}", arm=arm, bunch=index))
+            self._tool_failed(arm, "fingers", GRASP_FAILED,
+                              f"{arm} closed on nothing: {name}'s stem {verdict.reason}", index)
             return
         what = verdict.segment
         eq_name = f"{arm}_grasp_{name}" if what == RACHIS else f"{arm}_grasp_{name}_{what}"
@@ -263,6 +264,13 @@ class BunchHandling:
         self._rest_since.pop(index, None)
         self._events.append(Event(self.time, GRASP_OK, f"{arm} holds {name} by {what}",
                                   arm=arm, bunch=index))
+
+    def _tool_failed(self, arm: str, tool: str, kind: str, detail: str,
+                     bunch: int | None = None) -> None:
+        """Record a failed grasp or cut, unless that closing already said it was blocked
+        (one failure event per closing)."""
+        if (arm, tool) not in self._blocked:
+            self._events.append(Event(self.time, kind, detail, arm=arm, bunch=bunch))
 
     def _activate_weld(self, eq: int, body1: int, body2: int) -> None:
         """Activate weld ``eq`` holding body2 where it is now relative to body1."""
@@ -306,14 +314,14 @@ class BunchHandling:
                                             cfg.cut_angle_tolerance)))
         best = self._best(verdicts)
         if best is None:
-            self._events.append(Event(self.time, CUT_FAILED,
-                                      f"{arm} cut air (no peduncle within reach)", arm=arm))
+            self._tool_failed(arm, "scissors", CUT_FAILED,
+                              f"{arm} cut air (no peduncle within reach)")
             return
         index, verdict = best
         name = self._spec.bunches[index].name
         if not verdict.ok:
-            self._events.append(Event(self.time, CUT_FAILED, f"{arm} cut air: {name}'s "
-                                      f"peduncle {verdict.reason}", arm=arm, bunch=index))
+            self._tool_failed(arm, "scissors", CUT_FAILED,
+                              f"{arm} cut air: {name}'s peduncle {verdict.reason}", index)
             return
         self._free(index)
         self._events.append(Event(self.time, CUT_OK,
