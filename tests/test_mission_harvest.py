@@ -19,8 +19,8 @@ from vendemmia.robot.farming_robot import JOINT_NAMES, arm_joint_names
 from vendemmia.world.scenario import generate_scene
 
 PAPER_SEQUENCE = ["head_scan", "move_to_view", "wrist_scan", "ask_help", "hand_guiding",
-                  "grasp", "close_gripper", "cut", "lift", "to_container", "open_gripper",
-                  "retreat"]
+                  "grasp", "close_gripper", "check_hold", "cut", "lift", "to_container",
+                  "open_gripper", "retreat"]
 
 
 def _config(**harvest) -> HarvestConfig:
@@ -143,6 +143,10 @@ def test_a_failed_cut_looks_again_then_asks_for_help(tmp_path):
     triggers = [t["trigger"] for t in s["transitions"]]
     first = triggers.index("cut_failed")
     assert triggers[first:first + 2] == ["cut_failed", "arrived"]  # backed off
+    # The jaws 5 cm short of the stem close on nothing: raised, they take no weight, and the
+    # blades stay open (cutting there would drop the bunch, were it held by a berry).
+    missed = s["transitions"][first]
+    assert missed["from"] == "check_hold" and "hold no stem" in missed["reason"]
     assert "cut_failed_again" in triggers[first + 2:]
     assert triggers[triggers.index("cut_failed_again") + 1] == "asked"
     attempt = s["attempts"][0]

@@ -39,7 +39,7 @@ def test_every_state_is_reachable_and_only_finals_are_dead_ends():
 def test_the_papers_sequence_is_in_the_table():
     m = StateMachine()
     for trigger in ("peduncle_predicted", "arrived", "no_cut_point", "asked", "released",
-                    "arrived", "closed", "cut_made", "arrived", "arrived", "opened",
+                    "arrived", "closed", "holding", "cut_made", "arrived", "arrived", "opened",
                     "arrived"):
         m.fire(trigger, 0.0, "")
     assert [r.target for r in m.history][3:5] == ["hand_guiding", "grasp"]

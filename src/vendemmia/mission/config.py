@@ -75,11 +75,18 @@ class HarvestSettings(_Section):
         draw_back_distance: m the held bunch is drawn straight back along the approach after
             the cut, out of the canopy (canes reach 10–20 cm toward the robot).
         lift_height: m the held bunch is then raised.
-        place_clearance: m between the container's rim and the held bunch's perceived bottom
-            when it is carried over the container.
+        place_clearance: m between the container's rim and the held bunch's bottom when it
+            is carried over the container.
+        bunch_length: m a held bunch is taken to hang below the fingers at least, where
+            perception saw less of it (an occluded bunch shows a part); table-grape bunches
+            are 10–30 cm long, the world's 13–29 cm from the peduncle's junction.
         settle_time: s the robot holds still before a camera frame is taken.
         gripper_close_time: s allowed for the fingers to close; ``scissors_close_time`` for the
             blades.
+        hold_check_lift: m the closed fingers are raised before the cut: holding the stem,
+            they take the bunch's weight off it, a load of ``hold_check_load`` (N) or more (a
+            0.15 kg bunch, the lightest expected, weighs 1.5 N); closed on nothing, or on a
+            berry beside the stem, the wrist feels a fraction of it.
         payload_threshold: N of vertical load on the wrist (processed: the gripper's weight
             removed) after the cut that tells the fingers hold the bunch (a 0.15 kg bunch
             weighs 1.5 N); the lift then checks the stem no longer holds it.
@@ -102,10 +109,13 @@ class HarvestSettings(_Section):
     draw_back_distance: Positive = 0.2
     lift_height: Positive = 0.03
     place_clearance: Positive = 0.05
+    bunch_length: Positive = 0.2
     settle_time: NonNegative = 0.3
     gripper_close_time: Positive = 0.6
     scissors_close_time: Positive = 0.6
     payload_threshold: Positive = 0.8
+    hold_check_lift: Positive = 0.015
+    hold_check_load: Positive = 1.5
     arrive_tolerance: Positive = 0.01
     tracking_error: Positive = 0.05
     goal_timeout: Positive = 5.0

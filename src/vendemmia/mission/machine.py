@@ -73,6 +73,8 @@ STATES: tuple[State, ...] = (
     State("pre_grasp", AUTONOMOUS, "reach the pre-grasp pose"),
     State("grasp", AUTONOMOUS, "reach the cut pose"),
     State("close_gripper", AUTONOMOUS, "close the gripper on the peduncle"),
+    State("check_hold", AUTONOMOUS, "raise the closed fingers a little: the bunch's weight "
+          "on the wrist tells they hold its stem"),
     State("cut", AUTONOMOUS, "close the scissors"),
     State("back_off", AUTONOMOUS, "a failed cut: open the tools, back off (to look again, or "
           "to ask for help out of the canopy)"),
@@ -100,7 +102,11 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition("pre_grasp", "goal_failed", "ask_help"),
     Transition("grasp", "arrived", "close_gripper"),
     Transition("grasp", "goal_failed", "ask_help"),
-    Transition("close_gripper", "closed", "cut"),
+    Transition("close_gripper", "closed", "check_hold"),
+    Transition("check_hold", "holding", "cut"),
+    Transition("check_hold", "cut_failed", "back_off"),
+    Transition("check_hold", "cut_failed_again", "back_off"),
+    Transition("check_hold", "goal_failed", "ask_help"),
     Transition("close_gripper", "cut_failed", "back_off"),
     Transition("close_gripper", "cut_failed_again", "back_off"),
     Transition("cut", "cut_made", "lift"),

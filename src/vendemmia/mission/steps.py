@@ -43,6 +43,9 @@ HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the ope
 HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
 GRASP_SLACK = 0.01  # m: the open fingers' room around a stem, beyond the arrival tolerance
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
+# m the observation pose (carried with the torso) may move before the retreat re-plans to it
+RETARGET_DISTANCE = 0.02
+CARRY_REPLANS = 2  # re-plans toward the place pose after its goal failed, before stopping
 
 
 class Steps:
@@ -60,6 +63,9 @@ class Steps:
         self._let_go_pose: Pose | None = None  # the TCP at the operator's last push
         self._loaded_at = 0.0  # s, when the carried bunch's load was last felt
         self._pulled_since: float | None = None  # s, since when the lift pulls hard
+        self._carry_replans = 0  # re-plans toward the current carry goal
+        self._load_before = 0.0  # N, the wrist's vertical load before the hold check
+        self._settled_at: float | None = None  # s, when the hold check's raise arrived
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
         self._entered = ""
@@ -347,11 +353,40 @@ class Steps:
             return
         closure = float(state.gripper[self.arm])  # 0 open, 1 closed
         if closure >= STEM_CLOSURE:
-            self.fire("closed", f"gripper {closure:.0%} closed")
+            self.fire("closed", f"gripper {closure:.0%} closed: raise it, feel the weight")
             return
         self.attempt.cut_attempts += 1
         self._cut_failed(f"the fingers stopped at {closure:.0%} of their travel: "
                          "something thicker than a stem is between them")
+
+    def _check_hold(self, state: WorldState, entering: bool) -> None:
+        """Raise the closed fingers by ``hold_check_lift``: holding the stem, they take the
+        bunch's weight off it; closed beside it (a berry, a leaf between the jaws) they
+        raise nothing, and a cut now would drop the bunch."""
+        h, s = self.h, self.h.config.harvest
+        if entering:
+            self._load_before = float(h.wrench(self.arm)[2])
+            here = h.tcp_pose(self.arm)
+            self._goal = Pose(here.position + np.array([0.0, 0.0, s.hold_check_lift]),
+                              here.rotation)
+            self._settled_at = None
+        if self._settled_at is None:
+            result = self._move(self._goal, entering)
+            if result == "goal_failed":
+                self.fire(result, self.failure)
+            elif result == "arrived":
+                self._settled_at = h.time
+            return
+        if h.time - self._settled_at < s.settle_time:
+            return
+        gained = float(h.wrench(self.arm)[2]) - self._load_before
+        if gained >= s.hold_check_load:
+            self.fire("holding", f"raised {s.hold_check_lift * 100:.1f} cm: the wrist "
+                      f"took {gained:.1f} N of the bunch's weight")
+            return
+        self.attempt.cut_attempts += 1
+        self._cut_failed(f"raised {s.hold_check_lift * 100:.1f} cm, the wrist took "
+                         f"{gained:.1f} N: the fingers hold no stem")
 
     def _cut(self, state: WorldState, entering: bool) -> None:
         """Close the blades. Whether the bunch came free is told out of the canopy (see
@@ -456,8 +491,11 @@ class Steps:
         if entering:
             h.gaze = np.array([c.center[0], c.center[1], c.top_height])
             shoulder = h.observation_poses[h.arms.index(self.arm)].position
-            bunch = self.target.bunch  # it hangs from the grasp down to its perceived bottom
-            hang = max(float(self.grasp.position[2] - (bunch.top[2] - bunch.extent[2])), 0.0)
+            # it hangs from the grasp down to its perceived bottom, or (perception saw only
+            # part of it) as long as a bunch may be
+            bunch = self.target.bunch
+            hang = max(float(self.grasp.position[2] - (bunch.top[2] - bunch.extent[2])),
+                       h.config.harvest.bunch_length)
             place = plan.place_pose(c.center, c.inner_half, c.top_height,
                                     hang + h.config.harvest.place_clearance, shoulder)
             self._carry_goals = [place]
@@ -482,9 +520,15 @@ class Steps:
 
     def _carry(self, goal: Pose, entering: bool, container=None) -> bool:
         """Follow ``goal`` holding the bunch; True once there. The load gone means the bunch
-        was lost, unless the TCP is over ``container`` (it then rests on the floor)."""
+        was lost, unless the TCP is over ``container`` (it then rests on the floor). A goal
+        on the way not reached: carry on from where it is; the place pose (the last goal
+        with ``container``) not reached: plan to it again, CARRY_REPLANS times, then let go
+        only if the TCP is over the opening, else stop holding it."""
+        h = self.h
+        if entering:
+            self._carry_replans = 0
         if not entering and not self._carrying():
-            tcp = self.h.tcp_pose(self.arm).position
+            tcp = h.tcp_pose(self.arm).position
             if container is not None and container.contains(
                     np.array([tcp[0], tcp[1], container.floor_height])):
                 self.fire("arrived", "over the container: the bunch rests in it")
@@ -493,8 +537,18 @@ class Steps:
             self.fire("bunch_lost", self.attempt.reason)
             return False
         result = self._move(goal, entering)
-        # A goal not reached with the bunch held: carry on from where it is.
-        return result is not None
+        if result != "goal_failed" or container is None or len(self._carry_goals) > 1:
+            return result is not None
+        if self._carry_replans < CARRY_REPLANS:
+            self._carry_replans += 1
+            h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
+            return False
+        tcp = h.tcp_position(self.arm)
+        if container.contains(np.array([tcp[0], tcp[1], container.floor_height])):
+            return True
+        self.safe_stop(f"the bunch cannot be carried over the container ({self.failure} "
+                       f"after {CARRY_REPLANS} re-plans)")
+        return False
 
     def _open_gripper(self, state: WorldState, entering: bool) -> None:
         h = self.h
@@ -505,11 +559,20 @@ class Steps:
             self.fire("opened", "gripper open over the container")
 
     def _retreat(self, state: WorldState, entering: bool) -> None:
+        """Back to the observation pose, the head turned back to the row: the torso turns
+        with it, and the goal (carried with the torso) is followed as it moves, so that the
+        arm ends out of the head camera's view and out of the other arm's way."""
         h = self.h
         if entering:
             self.grippers_open()
             self._end_attempt("failed", "ended without a harvest")
+            h.gaze = ROW_GAZES[len(ROW_GAZES) // 2].copy()
             self._goal = h.observation_pose(self.arm)
+        else:
+            goal = h.observation_pose(self.arm)
+            if math.dist(goal.position, self._goal.position) > RETARGET_DISTANCE:
+                self._goal = goal
+                h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
         result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "back to observe")
