@@ -106,7 +106,6 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition("check_hold", "holding", "cut"),
     Transition("check_hold", "cut_failed", "back_off"),
     Transition("check_hold", "cut_failed_again", "back_off"),
-    Transition("check_hold", "goal_failed", "ask_help"),
     Transition("close_gripper", "cut_failed", "back_off"),
     Transition("close_gripper", "cut_failed_again", "back_off"),
     Transition("cut", "cut_made", "lift"),

@@ -371,10 +371,9 @@ class Steps:
                               here.rotation)
             self._settled_at = None
         if self._settled_at is None:
-            result = self._move(self._goal, entering)
-            if result == "goal_failed":
-                self.fire(result, self.failure)
-            elif result == "arrived":
+            # Held short of the raise (a stem pulled taut, an arm at its limit) the weight
+            # tells as well: weigh where it is.
+            if self._move(self._goal, entering) is not None:
                 self._settled_at = h.time
             return
         if h.time - self._settled_at < s.settle_time:
