@@ -50,9 +50,15 @@ class ArmMotion:
         """Drop the segment (the controller then holds its anchor)."""
         self._segment = None
 
-    def plan_from(self, arm: str, actual: Pose, goal: Pose, time: float) -> None:
+    def plan_from(self, arm: str, actual: Pose, goal: Pose, time: float,
+                  speed_scale: float = 1.0) -> None:
         """A segment of ``arm`` to ``goal`` starting at ``time`` (s): from the current sample
-        while a segment of the same arm is under way, else from ``actual`` at rest."""
+        while a segment of the same arm is under way, else from ``actual`` at rest; its
+        speeds and accelerations ``speed_scale`` (0 < scale ≤ 1) times the settings'."""
+        limits = self.limits if speed_scale == 1.0 else MotionLimits(
+            **{name: speed_scale * getattr(self.limits, name) for name in (
+                "linear_speed", "linear_acceleration", "angular_speed",
+                "angular_acceleration")})
         goal_q = matrix_to_quat(goal.rotation)
         now = None
         if self._segment is not None and arm == self.arm and not self.arrived(time):
@@ -61,7 +67,7 @@ class ArmMotion:
                 now = None  # the arm is not following it (held off): start where it is
         if now is not None:
             self._segment = Segment(
-                now.position, now.orientation, goal.position, goal_q, self.limits,
+                now.position, now.orientation, goal.position, goal_q, limits,
                 start_linear_velocity=now.linear_velocity,
                 start_angular_velocity=now.angular_velocity,
                 start_linear_acceleration=now.linear_acceleration,
@@ -69,7 +75,7 @@ class ArmMotion:
             )
         else:
             self._segment = Segment(actual.position, matrix_to_quat(actual.rotation),
-                                    goal.position, goal_q, self.limits)
+                                    goal.position, goal_q, limits)
         self._start_time = time
         self._sampled = None
         self.arm = arm

@@ -46,6 +46,12 @@ IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above 
 # m the observation pose (carried with the torso) may move before the retreat re-plans to it
 RETARGET_DISTANCE = 0.02
 CARRY_REPLANS = 2  # re-plans toward the place pose after its goal failed, before stopping
+# of the speeds, for a re-plan toward the place pose: an arm far from the container lags,
+# and slower the base and torso have time to turn and bring it over
+REPLAN_SPEED_SCALE = 0.5
+# m from the container's walls to the TCP over it: a held bunch's half-width (the world's:
+# 4–9 cm; let go nearer a wall, it lands on the rim and bounces out)
+BUNCH_HALF_WIDTH = 0.08
 
 
 class Steps:
@@ -496,7 +502,8 @@ class Steps:
             hang = max(float(self.grasp.position[2] - (bunch.top[2] - bunch.extent[2])),
                        h.config.harvest.bunch_length)
             place = plan.place_pose(c.center, c.inner_half, c.top_height,
-                                    hang + h.config.harvest.place_clearance, shoulder)
+                                    hang + h.config.harvest.place_clearance, shoulder,
+                                    margin=BUNCH_HALF_WIDTH)
             self._carry_goals = [place]
             idle = [a for a in h.arms if a != self.arm]
             if idle and (c.center[1] < 0) != (self.arm == "right"):
@@ -521,7 +528,8 @@ class Steps:
         """Follow ``goal`` holding the bunch; True once there. The load gone means the bunch
         was lost, unless the TCP is over ``container`` (it then rests on the floor). A goal
         on the way not reached: carry on from where it is; the place pose (the last goal
-        with ``container``) not reached: plan to it again, CARRY_REPLANS times, then let go
+        with ``container``) not reached: plan to it again at REPLAN_SPEED_SCALE of the
+        speeds, CARRY_REPLANS times, then let go
         only if the TCP is over the opening, else stop holding it."""
         h = self.h
         if entering:
@@ -540,7 +548,8 @@ class Steps:
             return result is not None
         if self._carry_replans < CARRY_REPLANS:
             self._carry_replans += 1
-            h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
+            h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time,
+                               speed_scale=REPLAN_SPEED_SCALE)
             return False
         tcp = h.tcp_position(self.arm)
         if container.contains(np.array([tcp[0], tcp[1], container.floor_height])):
