@@ -206,3 +206,18 @@ def test_a_bunch_is_given_up_after_its_requests_for_help(tmp_path):
     assert attempt["help_requests"] == 1 and attempt["outcome"] == "failed"
     assert "after 1 request for help" in attempt["reason"]
     assert s["status"] == "completed" and s["joint_limit_violations"] == 0
+
+
+def test_the_arm_ends_at_its_observation_pose_carried_with_the_torso():
+    # wrist 14: the left arm places its bunch in the container on the right, the torso turned
+    # 26° toward it; a goal fixed as the retreat began left the arm in front of the body
+    # (18 cm off) once the torso turned back to the row, in the other arm's way.
+    from vendemmia.mission.harvest import Harvest
+
+    harvest = Harvest("wrist", 14, _config())
+    harvest.run()
+    (attempt,) = harvest.attempts
+    assert attempt.outcome == "placed"
+    here = harvest.tcp_position(attempt.arm)
+    assert np.linalg.norm(here - harvest.observation_pose(attempt.arm).position) < 0.05
+    harvest.close()

@@ -39,3 +39,35 @@ def test_on_a_short_stem_the_fingers_stay_above_the_berries():
 def test_no_room_means_no_drop_never_a_rise():
     cut = np.array([0.8, 0.0, 1.40])
     assert plan.stem_drop(_grasp(cut), cut, 0.018, 0.01) == 0.0
+
+
+def test_a_segment_planned_at_half_speed_stays_within_half_the_limits():
+    from vendemmia.mission.config import MotionSettings
+    from vendemmia.mission.motion_plan import ArmMotion
+    from vendemmia.robot.kinematics import Pose
+
+    settings = MotionSettings()
+    start, goal = Pose(np.zeros(3), np.eye(3)), Pose(np.array([0.6, 0.0, 0.0]), np.eye(3))
+    durations = {}
+    for scale in (1.0, 0.5):
+        motion = ArmMotion(settings)
+        motion.plan_from("left", start, goal, 0.0, speed_scale=scale)
+        times = np.linspace(0.0, motion.end_time, 400)
+        speeds = [np.linalg.norm(motion.sample(t).linear_velocity) for t in times]
+        assert max(speeds) <= scale * settings.linear_speed + 1e-9
+        assert max(speeds) >= 0.99 * scale * settings.linear_speed  # it cruises
+        assert np.allclose(motion.sample(motion.end_time).position, goal.position)
+        durations[scale] = motion.end_time
+    assert durations[0.5] > 1.8 * durations[1.0]
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.5, 1.5, float("nan")])
+def test_a_speed_scale_outside_0_1_is_refused_by_name(scale):
+    from vendemmia.errors import InputError
+    from vendemmia.mission.config import MotionSettings
+    from vendemmia.mission.motion_plan import ArmMotion
+    from vendemmia.robot.kinematics import Pose
+
+    pose = Pose(np.zeros(3), np.eye(3))
+    with pytest.raises(InputError, match="speed_scale"):
+        ArmMotion(MotionSettings()).plan_from("left", pose, pose, 0.0, speed_scale=scale)

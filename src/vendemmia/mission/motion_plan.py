@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vendemmia.errors import InputError
 from vendemmia.geometry import matrix_to_quat
 from vendemmia.mission.config import MotionSettings
 from vendemmia.motion import MotionLimits, Segment
@@ -55,6 +56,8 @@ class ArmMotion:
         """A segment of ``arm`` to ``goal`` starting at ``time`` (s): from the current sample
         while a segment of the same arm is under way, else from ``actual`` at rest; its
         speeds and accelerations ``speed_scale`` (0 < scale ≤ 1) times the settings'."""
+        if not 0.0 < speed_scale <= 1.0:
+            raise InputError("speed_scale", f"must be in (0, 1], got {speed_scale!r}")
         limits = self.limits if speed_scale == 1.0 else MotionLimits(
             **{name: speed_scale * getattr(self.limits, name) for name in (
                 "linear_speed", "linear_acceleration", "angular_speed",
