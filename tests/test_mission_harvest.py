@@ -148,7 +148,8 @@ def test_a_failed_cut_looks_again_then_asks_for_help(tmp_path):
     missed = s["transitions"][first]
     assert missed["from"] == "check_hold" and "hold no stem" in missed["reason"]
     assert "cut_failed_again" in triggers[first + 2:]
-    assert triggers[triggers.index("cut_failed_again") + 1] == "asked"
+    again = triggers.index("cut_failed_again")  # out of the canopy first, then ask
+    assert triggers[again + 1:again + 3] == ["help_needed", "asked"]
     attempt = s["attempts"][0]
     assert attempt["cut_attempts"] == 3 and attempt["cut_source"] == "operator"
     assert attempt["bunch"] in s["harvested"]
@@ -193,7 +194,8 @@ def test_reach_is_judged_by_the_arms_joint_limits():
 
 def test_a_bunch_is_given_up_after_its_requests_for_help(tmp_path):
     # An operator who lets go after 1 s of guiding: the tool is left short of the stem, the
-    # cut frees nothing, and with one request for help allowed the robot gives the bunch up.
+    # fingers hold nothing (the blades stay open), and with one request for help allowed the
+    # robot backs out of the canopy and gives the bunch up.
     config = HarvestConfig.from_mapping({
         "harvest": {"max_bunches": 1, "max_help_requests": 1, "cut_retries": 0},
         "faults": {"operator_lets_go_after": 1.0}})
@@ -201,7 +203,8 @@ def test_a_bunch_is_given_up_after_its_requests_for_help(tmp_path):
                                                                          echo=False))
     triggers = [t["trigger"] for t in s["transitions"]]
     assert triggers.count("asked") == 1
-    assert triggers[triggers.index("cut_failed_again") + 1] == "gave_up"
+    again = triggers.index("cut_failed_again")
+    assert triggers[again + 1:again + 3] == ["help_needed", "gave_up"]
     attempt = s["attempts"][0]
     assert attempt["help_requests"] == 1 and attempt["outcome"] == "failed"
     assert "after 1 request for help" in attempt["reason"]

@@ -199,10 +199,12 @@ class FaultInjector:
         self._operator_faults(history)
         transitions = [{"time": round(r.time, 3), "trigger": r.trigger, "reason": r.reason}
                        for r in history]
-        cut = [r.time for r in history if r.target == "cut"]
+        # a missed cut happens where the tools close at the shifted pose (the hold check
+        # may keep the blades open there)
+        closing = [r.time for r in history if r.target == "close_gripper"]
         s = self.settings
-        if s.cut_miss > 0 and s.cut_miss_count > 0 and cut and "cut_miss" not in self.seen:
-            for t in cut[:s.cut_miss_count]:
+        if s.cut_miss > 0 and s.cut_miss_count > 0 and closing and "cut_miss" not in self.seen:
+            for t in closing[:s.cut_miss_count]:
                 self._note("cut_miss", t)
         out = []
         for kind in FAULT_KINDS:
