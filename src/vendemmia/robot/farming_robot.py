@@ -158,24 +158,19 @@ def _gripper_xml(p: str) -> str:
     finger_y = JAW_HALF_OPENING + FINGER_HALF_THICKNESS
     finger_size = (JAW_DEPTH / 2, FINGER_HALF_THICKNESS, JAW_HALF_HEIGHT)
     finger = " ".join(f"{v:.4g}" for v in finger_size)
+    fingers = ("\n" + " " * 24).join(  # the two fingers, each closing toward y = 0
+        f"""<body name="{p}_finger_{f}" pos="{jaw_x:.4f} {side * finger_y:.4f} 0">
+                          <joint name="{p}_finger_{f}" type="slide" axis="0 {-side} 0"
+                                 range="{FINGER_RANGE}"
+                                 damping="2" armature="0.01"/>
+                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
+                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
+                        </body>""" for f, side in (("a", 1), ("b", -1)))
     return f"""<body name="{p}_gripper" pos="{WRIST_TO_FT} 0 0" gravcomp="1">
                         <site name="{p}_ft" size="0.01" rgba="1 0.5 0 1"/>
                         <geom type="box" pos="0.04 0 0" size="0.04 0.05 0.03"
                               rgba="0.15 0.35 0.15 1" mass="{GRIPPER_MASS - 0.2}"/>
-                        <body name="{p}_finger_a" pos="{jaw_x:.4f} {finger_y:.4f} 0">
-                          <joint name="{p}_finger_a" type="slide" axis="0 -1 0"
-                                 range="{FINGER_RANGE}"
-                                 damping="2" armature="0.01"/>
-                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
-                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
-                        </body>
-                        <body name="{p}_finger_b" pos="{jaw_x:.4f} {-finger_y:.4f} 0">
-                          <joint name="{p}_finger_b" type="slide" axis="0 1 0"
-                                 range="{FINGER_RANGE}"
-                                 damping="2" armature="0.01"/>
-                          <geom type="box" pos="{finger_size[0]} 0 0" size="{finger}"
-                                rgba="0.6 0.6 0.6 1" mass="0.05"/>
-                        </body>
+                        {fingers}
                         <body name="{p}_scissors" pos="0.1 0 0.022">
                           <joint name="{p}_scissors" type="hinge" axis="0 0 1"
                                  range="{SCISSORS_RANGE}"

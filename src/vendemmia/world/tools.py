@@ -42,6 +42,12 @@ from vendemmia.world.state import (
 from vendemmia.world.tool_rules import RACHIS, Verdict, cut_verdict, grasp_verdict
 
 OPERATOR_ACTING = (APPROACHING, GUIDING)  # the operator's states that may push the tool
+# Per tool: a failure's event kind, what the tool did, the part its rule looks at, and what
+# none within reach means.
+TOOL_FAILURES = MappingProxyType({
+    "fingers": (GRASP_FAILED, "closed on nothing", "stem", "bunch"),
+    "scissors": (CUT_FAILED, "cut air", "peduncle", "peduncle"),
+})
 GRIPPER_CLOSED = FINGER_TRAVEL
 SCISSORS_CLOSED = SCISSORS_TRAVEL
 _STEM_LABELS = ("ped0", "ped1", "ped2", RACHIS)
@@ -241,17 +247,11 @@ class BunchHandling:
             berries, radii = self._berries_in_tcp(arm, i)
             verdicts.append((i, grasp_verdict(points, labels, junction, berries, radii,
                                               cfg.grasp_tolerance, cfg.grasp_angle_tolerance)))
-        best = self._best(verdicts)
+        best = self._passing(arm, "fingers", verdicts)
         if best is None:
-            self._tool_failed(arm, "fingers", GRASP_FAILED,
-                              f"{arm} closed on nothing (no bunch within reach)")
             return
         index, verdict = best
         name = self._spec.bunches[index].name
-        if not verdict.ok:
-            self._tool_failed(arm, "fingers", GRASP_FAILED,
-                              f"{arm} closed on nothing: {name}'s stem {verdict.reason}", index)
-            return
         what = verdict.segment
         eq_name = f"{arm}_grasp_{name}" if what == RACHIS else f"{arm}_grasp_{name}_{what}"
         body2 = (self._bunch_body[index] if what == RACHIS
@@ -265,12 +265,23 @@ class BunchHandling:
         self._events.append(Event(self.time, GRASP_OK, f"{arm} holds {name} by {what}",
                                   arm=arm, bunch=index))
 
-    def _tool_failed(self, arm: str, tool: str, kind: str, detail: str,
-                     bunch: int | None = None) -> None:
-        """Record a failed grasp or cut, unless that closing already said it was blocked
-        (one failure event per closing)."""
+    def _passing(self, arm: str, tool: str, verdicts: list[tuple[int, Verdict]]
+                 ) -> tuple[int, Verdict] | None:
+        """The bunch and verdict that let ``tool`` ("fingers" or "scissors") act, or None
+        after recording why none does (the nearest miss, by how much), unless that closing
+        already said it was blocked (one failure event per closing)."""
+        best = self._best(verdicts)
+        if best is not None and best[1].ok:
+            return best
+        kind, failure, part, nothing = TOOL_FAILURES[tool]
         if (arm, tool) not in self._blocked:
+            if best is None:
+                detail, bunch = f"{arm} {failure} (no {nothing} within reach)", None
+            else:
+                name = self._spec.bunches[best[0]].name
+                detail, bunch = f"{arm} {failure}: {name}'s {part} {best[1].reason}", best[0]
             self._events.append(Event(self.time, kind, detail, arm=arm, bunch=bunch))
+        return None
 
     def _activate_weld(self, eq: int, body1: int, body2: int) -> None:
         """Activate weld ``eq`` holding body2 where it is now relative to body1."""
@@ -312,17 +323,11 @@ class BunchHandling:
             points, labels, _ = self._stem_in_tcp(arm, i)
             verdicts.append((i, cut_verdict(points, labels, cfg.cut_tolerance,
                                             cfg.cut_angle_tolerance)))
-        best = self._best(verdicts)
+        best = self._passing(arm, "scissors", verdicts)
         if best is None:
-            self._tool_failed(arm, "scissors", CUT_FAILED,
-                              f"{arm} cut air (no peduncle within reach)")
             return
         index, verdict = best
         name = self._spec.bunches[index].name
-        if not verdict.ok:
-            self._tool_failed(arm, "scissors", CUT_FAILED,
-                              f"{arm} cut air: {name}'s peduncle {verdict.reason}", index)
-            return
         self._free(index)
         self._events.append(Event(self.time, CUT_OK,
                                   f"{arm} cut {name} ({verdict.segment})", arm=arm,
