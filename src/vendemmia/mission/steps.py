@@ -41,6 +41,10 @@ STEM_HOLDS_FORCE = 25.0
 STEM_HOLDS_TIME = 0.2
 HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the operator
 HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
+# Of the weight taken by the hold check, the share (sideways over vertical) beyond which it
+# leans: a bunch held by its stem hangs from the fingers (≤ 0.2 seen); closed fingers pushing
+# it up through a contact in front of them took 4.3 N leaning 0.7
+HOLD_LEAN = 0.5
 GRASP_SLACK = 0.01  # m: the open fingers' room around a stem, beyond the arrival tolerance
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
 # m the observation pose (carried with the torso) may move before the retreat re-plans to it
@@ -70,7 +74,7 @@ class Steps:
         self._loaded_at = 0.0  # s, when the carried bunch's load was last felt
         self._pulled_since: float | None = None  # s, since when the lift pulls hard
         self._carry_replans = 0  # re-plans toward the current carry goal
-        self._load_before = 0.0  # N, the wrist's vertical load before the hold check
+        self._force_before = np.zeros(3)  # N, the wrist's force before the hold check
         self._settled_at: float | None = None  # s, when the hold check's raise arrived
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
@@ -367,11 +371,13 @@ class Steps:
 
     def _check_hold(self, state: WorldState, entering: bool) -> None:
         """Raise the closed fingers by ``hold_check_lift``: holding the stem, they take the
-        bunch's weight off it; closed beside it (a berry, a leaf between the jaws) they
-        raise nothing, and a cut now would drop the bunch."""
+        bunch's weight off it, and it hangs straight down from them; closed beside it (a
+        berry, a leaf between the jaws) they raise nothing, or push part of the bunch up
+        through a contact, a force that leans (more than HOLD_LEAN of it sideways). A cut
+        then would drop the bunch."""
         h, s = self.h, self.h.config.harvest
         if entering:
-            self._load_before = float(h.wrench(self.arm)[2])
+            self._force_before = np.array(h.wrench(self.arm)[:3], dtype=float)
             here = h.tcp_pose(self.arm)
             self._goal = Pose(here.position + np.array([0.0, 0.0, s.hold_check_lift]),
                               here.rotation)
@@ -384,14 +390,16 @@ class Steps:
             return
         if h.time - self._settled_at < s.settle_time:
             return
-        gained = float(h.wrench(self.arm)[2]) - self._load_before
-        if gained >= s.hold_check_load:
+        change = np.asarray(h.wrench(self.arm)[:3], dtype=float) - self._force_before
+        gained, sideways = float(change[2]), float(np.linalg.norm(change[:2]))
+        if gained >= s.hold_check_load and sideways <= HOLD_LEAN * gained:
             self.fire("holding", f"raised {s.hold_check_lift * 100:.1f} cm: the wrist "
                       f"took {gained:.1f} N of the bunch's weight")
             return
         self.attempt.cut_attempts += 1
+        lean = f", leaning {sideways:.1f} N sideways" if gained > 0.0 else ""
         self._cut_failed(f"raised {s.hold_check_lift * 100:.1f} cm, the wrist took "
-                         f"{gained:.1f} N: the fingers hold no stem")
+                         f"{gained:.1f} N{lean}: the fingers hold no stem")
 
     def _cut(self, state: WorldState, entering: bool) -> None:
         """Close the blades. Whether the bunch came free is told out of the canopy (see
