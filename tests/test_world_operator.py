@@ -254,3 +254,31 @@ def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
     assert status.approaches == 1 + len(RETRY_TURNS)
     assert status.state == "gave_up" and status.ended_at == pytest.approx(30.0, abs=0.01)
     assert status.final_error > config.tolerance
+
+
+def test_an_operator_pushing_harder_stays_within_its_force_limit() -> None:
+    # The tool held still (the model never stepped): the hand's spring saturates and the
+    # persistence pushes harder; the whole push stays within max_force (the persistence
+    # used to come on top of the limited spring force: 80 N from a 40 N operator).
+    from vendemmia.robot import farming_robot_model
+    from vendemmia.world.operator import SimulatedOperator
+
+    model = farming_robot_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    tcp = data.site(f"{ARM}_tcp")
+    goal = (tcp.xpos + np.array([0.3, 0.0, 0.1]), tcp.xmat.reshape(3, 3).copy())
+    config = OperatorConfig(reaction_delay=0.0, patience=12.0, tremor=0.5)
+    operator = SimulatedOperator(model, config, np.random.default_rng(0), True,
+                                 lambda bunch: goal)
+    body = model.body(f"{ARM}_gripper").id
+    assert operator.request_help(ARM, 0.0, 0)
+    pushes = []
+    while operator.status.state in ("approaching", "guiding") and data.time < 11.0:
+        data.xfrc_applied[:] = 0.0
+        operator.apply(data)
+        pushes.append(float(np.linalg.norm(data.xfrc_applied[body, :3])))
+        data.time += model.opt.timestep
+    assert max(pushes) <= config.max_force + 1e-9
+    assert max(pushes) >= 0.99 * config.max_force  # it did push as hard as it may
+    assert operator.status.peak_force <= config.max_force + 1e-9

@@ -335,15 +335,14 @@ class SimulatedOperator:
         # The site's velocity and the body's angular velocity (world).
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(self._model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, vel, 0)
-        force = cfg.stiffness * (hand - site_pos) + cfg.damping * (hand_vel - vel[3:])
-        force += self._tremor(dt)
-        norm = float(np.linalg.norm(force))
+        if on_path >= self._duration:
+            self._persist(goal - site_pos, turn, dt)
+        force = (cfg.stiffness * (hand - site_pos) + cfg.damping * (hand_vel - vel[3:])
+                 + self._tremor(dt) + self._push[:3])
+        norm = float(np.linalg.norm(force))  # the whole push within the limit
         if norm > cfg.max_force:
             force *= cfg.max_force / norm
             norm = cfg.max_force
-        if on_path >= self._duration:
-            self._persist(goal - site_pos, turn, dt)
-        force += self._push[:3]
         torque = (cfg.rotational_stiffness * rotation_log(hand_rotation @ rotation.T)
                   + cfg.rotational_damping * (hand_rate - vel[:3]) + self._push[3:])
         torque_norm = float(np.linalg.norm(torque))
