@@ -230,10 +230,11 @@ def test_a_person_grips_below_the_shoot_and_above_the_berries() -> None:
         OperatorConfig(approach_distance=-0.1)
 
 
-def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
-    # The tool does not move at all (the model is never stepped): however the operator
-    # pushes, it makes no progress, and a person tries the other approaches, then gives up
-    # after its patience.
+def _pushing_a_still_tool(offset: np.ndarray, config: OperatorConfig, until: float
+                          ) -> tuple[object, list[float]]:
+    """A simulated operator asked to bring the bare robot's TCP ``offset`` (m) further, the
+    tool held still (the model never stepped), until it lets go or ``until`` (s): the
+    operator and the norm of its push (N) each tick."""
     from vendemmia.robot import farming_robot_model
     from vendemmia.world.operator import SimulatedOperator
 
@@ -241,15 +242,25 @@ def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     tcp = data.site(f"{ARM}_tcp")
-    goal = (tcp.xpos + np.array([0.1, 0.0, 0.05]), tcp.xmat.reshape(3, 3).copy())
-    config = OperatorConfig(reaction_delay=0.0, patience=30.0, tremor=0.0)
+    goal = (tcp.xpos + offset, tcp.xmat.reshape(3, 3).copy())
     operator = SimulatedOperator(model, config, np.random.default_rng(0), True,
                                  lambda bunch: goal)
+    body = model.body(f"{ARM}_gripper").id
     assert operator.request_help(ARM, 0.0, 0)
-    while operator.status.state in ("approaching", "guiding") and data.time < 40.0:
+    pushes = []
+    while operator.status.state in ("approaching", "guiding") and data.time < until:
         data.xfrc_applied[:] = 0.0
         operator.apply(data)
+        pushes.append(float(np.linalg.norm(data.xfrc_applied[body, :3])))
         data.time += model.opt.timestep
+    return operator, pushes
+
+
+def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
+    # However the operator pushes, the still tool makes no progress, and a person tries the
+    # other approaches, then gives up after its patience.
+    config = OperatorConfig(reaction_delay=0.0, patience=30.0, tremor=0.0)
+    operator, _ = _pushing_a_still_tool(np.array([0.1, 0.0, 0.05]), config, 40.0)
     status = operator.status
     assert status.approaches == 1 + len(RETRY_TURNS)
     assert status.state == "gave_up" and status.ended_at == pytest.approx(30.0, abs=0.01)
@@ -257,28 +268,11 @@ def test_an_operator_whose_tool_is_stuck_comes_again_from_other_sides() -> None:
 
 
 def test_an_operator_pushing_harder_stays_within_its_force_limit() -> None:
-    # The tool held still (the model never stepped): the hand's spring saturates and the
-    # persistence pushes harder; the whole push stays within max_force (the persistence
-    # used to come on top of the limited spring force: 80 N from a 40 N operator).
-    from vendemmia.robot import farming_robot_model
-    from vendemmia.world.operator import SimulatedOperator
-
-    model = farming_robot_model()
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    tcp = data.site(f"{ARM}_tcp")
-    goal = (tcp.xpos + np.array([0.3, 0.0, 0.1]), tcp.xmat.reshape(3, 3).copy())
+    # Held off its goal, the hand's spring saturates and the persistence pushes harder; the
+    # whole push stays within max_force (the persistence used to come on top of the limited
+    # spring force: 80 N from a 40 N operator).
     config = OperatorConfig(reaction_delay=0.0, patience=12.0, tremor=0.5)
-    operator = SimulatedOperator(model, config, np.random.default_rng(0), True,
-                                 lambda bunch: goal)
-    body = model.body(f"{ARM}_gripper").id
-    assert operator.request_help(ARM, 0.0, 0)
-    pushes = []
-    while operator.status.state in ("approaching", "guiding") and data.time < 11.0:
-        data.xfrc_applied[:] = 0.0
-        operator.apply(data)
-        pushes.append(float(np.linalg.norm(data.xfrc_applied[body, :3])))
-        data.time += model.opt.timestep
+    operator, pushes = _pushing_a_still_tool(np.array([0.3, 0.0, 0.1]), config, 11.0)
     assert max(pushes) <= config.max_force + 1e-9
     assert max(pushes) >= 0.99 * config.max_force  # it did push as hard as it may
     assert operator.status.peak_force <= config.max_force + 1e-9

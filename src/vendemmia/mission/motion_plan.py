@@ -9,6 +9,8 @@ off the last goal; so does a segment the arm is not following (more than ``FOLLO
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from vendemmia.errors import InputError
@@ -59,9 +61,7 @@ class ArmMotion:
         if not 0.0 < speed_scale <= 1.0:
             raise InputError("speed_scale", f"must be in (0, 1], got {speed_scale!r}")
         limits = self.limits if speed_scale == 1.0 else MotionLimits(
-            **{name: speed_scale * getattr(self.limits, name) for name in (
-                "linear_speed", "linear_acceleration", "angular_speed",
-                "angular_acceleration")})
+            *(speed_scale * getattr(self.limits, f.name) for f in fields(MotionLimits)))
         goal_q = matrix_to_quat(goal.rotation)
         now = None
         if self._segment is not None and arm == self.arm and not self.arrived(time):

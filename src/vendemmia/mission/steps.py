@@ -537,15 +537,13 @@ class Steps:
         was lost, unless the TCP is over ``container`` (it then rests on the floor). A goal
         on the way not reached: carry on from where it is; the place pose (the last goal
         with ``container``) not reached: plan to it again at REPLAN_SPEED_SCALE of the
-        speeds, CARRY_REPLANS times, then let go
-        only if the TCP is over the opening, else stop holding it."""
+        speeds, CARRY_REPLANS times, then let go only if the TCP is over the opening, else
+        stop holding it."""
         h = self.h
         if entering:
             self._carry_replans = 0
         if not entering and not self._carrying():
-            tcp = h.tcp_pose(self.arm).position
-            if container is not None and container.contains(
-                    np.array([tcp[0], tcp[1], container.floor_height])):
+            if container is not None and self._over(container):
                 self.fire("arrived", "over the container: the bunch rests in it")
                 return False
             self._end_attempt("failed", "the bunch was lost while carried (load gone)")
@@ -559,12 +557,16 @@ class Steps:
             h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time,
                                speed_scale=REPLAN_SPEED_SCALE)
             return False
-        tcp = h.tcp_position(self.arm)
-        if container.contains(np.array([tcp[0], tcp[1], container.floor_height])):
+        if self._over(container):
             return True
         self.safe_stop(f"the bunch cannot be carried over the container ({self.failure} "
                        f"after {CARRY_REPLANS} re-plans)")
         return False
+
+    def _over(self, container) -> bool:
+        """Whether the TCP is over ``container``'s opening."""
+        tcp = self.h.tcp_position(self.arm)
+        return container.contains(np.array([tcp[0], tcp[1], container.floor_height]))
 
     def _open_gripper(self, state: WorldState, entering: bool) -> None:
         h = self.h
