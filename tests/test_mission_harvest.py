@@ -153,6 +153,7 @@ def test_a_failed_cut_looks_again_then_asks_for_help(tmp_path):
     attempt = s["attempts"][0]
     assert attempt["cut_attempts"] == 3 and attempt["cut_source"] == "operator"
     assert attempt["bunch"] in s["harvested"]
+    assert s["max_switch_jump_mps"] <= 1e-3  # handed over at rest, its spring relaxed
 
 
 def test_a_run_that_raises_still_closes_its_bag_and_writes_why(tmp_path, monkeypatch):

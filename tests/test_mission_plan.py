@@ -61,6 +61,26 @@ def test_a_segment_planned_at_half_speed_stays_within_half_the_limits():
     assert durations[0.5] > 1.8 * durations[1.0]
 
 
+def test_a_transport_segment_cruises_at_the_transport_speed():
+    from vendemmia.mission.config import MotionSettings
+    from vendemmia.mission.motion_plan import ArmMotion
+    from vendemmia.robot.kinematics import Pose
+
+    settings = MotionSettings()
+    start, goal = Pose(np.zeros(3), np.eye(3)), Pose(np.array([0.0, -0.8, 0.2]), np.eye(3))
+    peaks, durations = {}, {}
+    for transport in (False, True):
+        motion = ArmMotion(settings)
+        motion.plan_from("left", start, goal, 0.0, transport=transport)
+        times = np.linspace(0.0, motion.end_time, 400)
+        peaks[transport] = max(np.linalg.norm(motion.sample(t).linear_velocity) for t in times)
+        durations[transport] = motion.end_time
+        assert np.allclose(motion.sample(motion.end_time).position, goal.position)
+    assert peaks[False] == pytest.approx(settings.linear_speed, rel=1e-3)
+    assert peaks[True] == pytest.approx(settings.transport_speed, rel=1e-3)
+    assert durations[True] < 0.7 * durations[False]
+
+
 @pytest.mark.parametrize("scale", [0.0, -0.5, 1.5, float("nan")])
 def test_a_speed_scale_outside_0_1_is_refused_by_name(scale):
     from vendemmia.errors import InputError

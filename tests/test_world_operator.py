@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from vendemmia.geometry import rotation_log
-from vendemmia.robot.farming_robot import GRIP_DEPTH, JOINT_NAMES, arm_joint_names
+from vendemmia.robot.farming_robot import BLADE_OFFSET, GRIP_DEPTH, JOINT_NAMES, arm_joint_names
 from vendemmia.world.grip_point import grip_pose
 from vendemmia.world.operator import (
     GUIDING,
@@ -207,7 +207,7 @@ def test_operator_asked_again_starts_over_and_keeps_count_of_its_effort() -> Non
 
 
 def test_a_person_grips_below_the_shoot_and_above_the_berries() -> None:
-    from vendemmia.robot.farming_robot import BLADE_OFFSET, JAW_HALF_HEIGHT
+    from vendemmia.robot.farming_robot import JAW_HALF_HEIGHT
     from vendemmia.world.grip_point import BERRY_MARGIN, grip_depth
     from vendemmia.world.scenario import CUT_BELOW_CANE
 
@@ -228,6 +228,45 @@ def test_a_person_grips_below_the_shoot_and_above_the_berries() -> None:
         OperatorConfig(grip_drop=0.2)
     with pytest.raises(InputError, match="approach_distance"):
         OperatorConfig(approach_distance=-0.1)
+
+
+def test_asked_again_a_person_keeps_the_canes_away_from_the_fingers() -> None:
+    from vendemmia.world.grip_point import cane_clearance, clear_grip, grip_depth
+
+    peduncle = np.array([[0.8, 0.0, 1.40], [0.8, 0.0, 1.375], [0.8, 0.0, 1.35], [0.8, 0.0, 1.315]])
+    robot, drop = np.array([0.0, 0.0, 1.3]), 0.018
+    usual = (0.0, grip_depth(0.085, drop))
+    assert clear_grip(peduncle, robot, drop, np.zeros((0, 7))) == usual
+    position, rotation = grip_pose(peduncle, robot, drop)
+    # A shoot beside the stem, in the fingers' sweep; the same a metre above.
+    beside = position + 0.03 * rotation[:, 1]
+    half = np.array([0.0, 0.0, 0.06])
+    shoot = np.array([np.concatenate([beside - half, beside + half, [0.004]])])
+    assert cane_clearance(position, rotation, shoot) < 0.0
+    turn, depth = clear_grip(peduncle, robot, drop, shoot)
+    chosen, chosen_rotation = grip_pose(peduncle, robot, drop, turn, depth)
+    assert cane_clearance(chosen, chosen_rotation, shoot) > 0.0
+    # The cut point (in the blades' plane, GRIP_DEPTH inside the fingertips) still on the stem.
+    on_stem = chosen + BLADE_OFFSET * chosen_rotation[:, 2] - GRIP_DEPTH * chosen_rotation[:, 0]
+    np.testing.assert_allclose(on_stem[:2], [0.8, 0.0], atol=1e-9)
+    above = shoot + np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
+    assert clear_grip(peduncle, robot, drop, above) == usual
+
+
+def test_asked_again_on_a_real_scene_the_grip_moves_off_the_shoot() -> None:
+    """occluded, seed 6, bunch 2: at the usual grip the shoot that runs on past the junction
+    crosses between the fingers (seen in a harvest: they stopped at 37 % of their travel at
+    every request); the grip chosen when asked again keeps it farther out."""
+    from vendemmia.world.grip_point import cane_clearance, cane_segments, clear_grip
+
+    sim = VineyardSim(scenario="occluded", seed=6)
+    peduncle = np.asarray(sim.ground_truth().bunches[2].peduncle)
+    torso, drop = sim.data.body("torso").xpos, sim.config.operator.grip_drop
+    canes = cane_segments(sim.spec.canes)
+    usual = cane_clearance(*grip_pose(peduncle, torso, drop), canes)
+    again = cane_clearance(*grip_pose(peduncle, torso, drop,
+                                      *clear_grip(peduncle, torso, drop, canes)), canes)
+    assert usual < -0.01 and again > usual + 0.005
 
 
 def _pushing_a_still_tool(offset: np.ndarray, config: OperatorConfig, until: float

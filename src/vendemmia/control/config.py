@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from vendemmia.errors import InputError
 from vendemmia.tasks.admittance import AdmittanceGains
-from vendemmia.validation import PHYSICAL_LIMIT, as_positive
+from vendemmia.validation import PHYSICAL_LIMIT, as_positive, real_number
 
 #: The control periods accepted (s): from 1 µs (beyond it, K_M/Ts overflows no float but
 #: says the period is in the wrong unit) to 1 s.
@@ -26,14 +26,17 @@ class ControllerConfig:
         posture_gain: gain (1/s) of the redundancy task toward the nominal posture.
         gaze_gain: gain (1/s) of the head gaze task.
         gaze_weight: weight of the gaze rows over the posture rows in the redundancy level.
+        limit_margin: how far inside their rated range the CBF keeps revolute joints (rad):
+            soft limits, as a TIAGo arm's sit 0.02 rad inside its hard ones; ≥ 0.
+        linear_limit_margin: the same for prismatic joints (m), ≥ 0.
 
     Every field is checked when the configuration is built: the numbers real (not a bool, a
-    string or a complex number), finite, > 0 and at most 1e9
+    string or a complex number), finite, > 0 (the margins ≥ 0) and at most 1e9
     (:data:`~vendemmia.validation.PHYSICAL_LIMIT`); ``gains`` an :class:`AdmittanceGains`.
 
     Raises:
         InputError: naming the field (``dt``, ``cbf_gain``, ``gains``, ``posture_gain``,
-            ``gaze_gain``, ``gaze_weight``).
+            ``gaze_gain``, ``gaze_weight``, ``limit_margin``, ``linear_limit_margin``).
     """
 
     dt: float = 0.002
@@ -42,6 +45,8 @@ class ControllerConfig:
     posture_gain: float = 1.0
     gaze_gain: float = 4.0
     gaze_weight: float = 10.0
+    limit_margin: float = 0.02
+    linear_limit_margin: float = 0.005
 
     def __post_init__(self) -> None:
         dt = as_positive("dt", self.dt)
@@ -59,3 +64,8 @@ class ControllerConfig:
         set_(self, "cbf_gain", cbf_gain)
         for name in ("posture_gain", "gaze_gain", "gaze_weight"):
             set_(self, name, as_positive(name, getattr(self, name), PHYSICAL_LIMIT))
+        for name in ("limit_margin", "linear_limit_margin"):
+            value = real_number(name, getattr(self, name))
+            if not 0.0 <= value <= PHYSICAL_LIMIT:
+                raise InputError(name, f"must be finite and ≥ 0, got {getattr(self, name)!r}")
+            set_(self, name, value)

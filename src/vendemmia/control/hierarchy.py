@@ -13,6 +13,7 @@ row when the gaze is active (the head's joints are left to the gaze) and the hea
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from vendemmia.control.config import ControllerConfig
@@ -47,7 +48,9 @@ class TickTasks:
     def __init__(self, kinematics: Kinematics, config: ControllerConfig) -> None:
         kin = kinematics
         self.kinematics = kin
-        self.joint_limits = JointLimitsTask(kin.limits, config.dt, config.cbf_gain)
+        prismatic = kin.model.jnt_type[kin.joint_ids] == mujoco.mjtJoint.mjJNT_SLIDE
+        margin = np.where(prismatic, config.linear_limit_margin, config.limit_margin)
+        self.joint_limits = JointLimitsTask(kin.limits, config.dt, config.cbf_gain, margin)
         self.admittance = AdmittanceTask(config.dt, config.gains)
         self.hand_guiding = HandGuidingTask(config.dt, config.gains)
         self.posture = PostureTask(kin.nominal_posture, kin.limits, config.posture_gain)

@@ -55,12 +55,20 @@ class ReleaseSettings(_Section):
 
 
 class MotionSettings(_Section):
-    """Trapezoidal profiles of the end-effector (m/s, m/s², rad/s, rad/s²)."""
+    """Trapezoidal profiles of the end-effector (m/s, m/s², rad/s, rad/s²).
+
+    ``linear_speed`` and ``angular_speed`` hold near the plant (to the viewpoint, the
+    approach, the grasp, drawing the bunch out); ``transport_speed`` (m/s) and
+    ``transport_angular_speed`` (rad/s) away from it, carrying the bunch to the container
+    and going back to observe: 0.25 m/s is ISO 10218-1's reduced speed for a robot beside
+    people. The accelerations are the same for both."""
 
     linear_speed: Positive = 0.15
     linear_acceleration: Positive = 0.3
     angular_speed: Positive = 0.6
     angular_acceleration: Positive = 1.2
+    transport_speed: Positive = 0.25
+    transport_angular_speed: Positive = 1.0
 
 
 class HarvestSettings(_Section):

@@ -9,7 +9,7 @@ off the last goal; so does a segment the arm is not following (more than ``FOLLO
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -34,6 +34,9 @@ class ArmMotion:
             angular_speed=settings.angular_speed,
             angular_acceleration=settings.angular_acceleration,
         )
+        self.transport_limits = replace(
+            self.limits, linear_speed=settings.transport_speed,
+            angular_speed=settings.transport_angular_speed)
         self._segment: Segment | None = None
         self._start_time = 0.0
         self.arm: str | None = None  # whose segment it is
@@ -54,14 +57,16 @@ class ArmMotion:
         self._segment = None
 
     def plan_from(self, arm: str, actual: Pose, goal: Pose, time: float,
-                  speed_scale: float = 1.0) -> None:
+                  speed_scale: float = 1.0, transport: bool = False) -> None:
         """A segment of ``arm`` to ``goal`` starting at ``time`` (s): from the current sample
         while a segment of the same arm is under way, else from ``actual`` at rest; its
-        speeds and accelerations ``speed_scale`` (0 < scale ≤ 1) times the settings'."""
+        speeds and accelerations ``speed_scale`` (0 < scale ≤ 1) times the settings' (the
+        transport speeds with ``transport``, away from the plant)."""
         if not 0.0 < speed_scale <= 1.0:
             raise InputError("speed_scale", f"must be in (0, 1], got {speed_scale!r}")
-        limits = self.limits if speed_scale == 1.0 else MotionLimits(
-            *(speed_scale * getattr(self.limits, f.name) for f in fields(MotionLimits)))
+        base = self.transport_limits if transport else self.limits
+        limits = base if speed_scale == 1.0 else MotionLimits(
+            *(speed_scale * getattr(base, f.name) for f in fields(MotionLimits)))
         goal_q = matrix_to_quat(goal.rotation)
         now = None
         if self._segment is not None and arm == self.arm and not self.arrived(time):

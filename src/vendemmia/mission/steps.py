@@ -41,14 +41,19 @@ STEM_HOLDS_FORCE = 25.0
 STEM_HOLDS_TIME = 0.2
 HANDOVER_SPEED = 0.002  # m/s: the TCP at rest enough to hand the arm to the operator
 HANDOVER_WAIT = 2.0  # s at most spent bringing it to rest
+HANDOVER_OFFSET = 0.005  # m from its hold pose the arm may be pushed before it holds anew
 # Of the weight taken by the hold check, the share (sideways over vertical) beyond which it
 # leans: a bunch held by its stem hangs from the fingers (≤ 0.2 seen); closed fingers pushing
 # it up through a contact in front of them took 4.3 N leaning 0.7
 HOLD_LEAN = 0.5
 GRASP_SLACK = 0.01  # m: the open fingers' room around a stem, beyond the arrival tolerance
 IDLE_ARM_CLEARANCE = 0.15  # m a bunch carried across the idle arm passes above its TCP
-# m the observation pose (carried with the torso) may move before the retreat re-plans to it
+# m the observation pose (carried with the torso) may move before the retreat re-plans to it,
+# for RETARGET_TIME s (the torso turns back to the row within a few): past that the goal
+# stays, so an arm whose base and torso carry its goal away as they help it reach stops
+# chasing it (seen: the base backing 0.6 m and turning 0.7 rad over 85 s)
 RETARGET_DISTANCE = 0.02
+RETARGET_TIME = 8.0
 CARRY_REPLANS = 2  # re-plans toward the place pose after its goal failed, before stopping
 # of the speeds, for a re-plan toward the place pose: an arm far from the container lags,
 # and slower the base and torso have time to turn and bring it over
@@ -107,13 +112,16 @@ class Steps:
     def _in_state(self) -> float:
         return self.h.time - self.h.machine.entered_at
 
-    def _move(self, goal: Pose, entering: bool, slack: float = 0.0) -> str | None:
-        """Follow a segment to ``goal``: None while moving, ``"arrived"`` or
-        ``"goal_failed"`` (with the reason in ``self.failure``); held off the goal past the
-        time-out, within ``slack`` (m) more than the arrival tolerance still arrives."""
+    def _move(self, goal: Pose, entering: bool, slack: float = 0.0,
+              transport: bool = False) -> str | None:
+        """Follow a segment to ``goal`` (at the transport speeds with ``transport``): None
+        while moving, ``"arrived"`` or ``"goal_failed"`` (with the reason in
+        ``self.failure``); held off the goal past the time-out, within ``slack`` (m) more
+        than the arrival tolerance still arrives."""
         h, s = self.h, self.h.config.harvest
         if entering:
-            h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
+            h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time,
+                               transport=transport)
             return None
         tcp = h.tcp_position(self.arm)
         error = math.dist(tcp, h.motion.position(h.time))
@@ -282,10 +290,14 @@ class Steps:
         """Ask by speech, once the arm has come to rest (handed over while moving, the
         switch to hand-guiding would drop the trajectory's acceleration at once)."""
         h = self.h
-        if entering:  # hold where the arm is (a goal it failed to reach would pull it on)
-            here = h.tcp_pose(self.arm)
-            h.motion.plan_from(self.arm, here, here, h.time)
+        if entering:
             self.grippers_open()
+        # Hold where the arm is (a goal it failed to reach would pull it on), again whenever
+        # a load has pushed it HANDOVER_OFFSET away: the admittance's spring, stretched at the
+        # switch, would vanish at once (a step of Ts·K_P·e/K_M in the TCP's velocity).
+        here = h.tcp_pose(self.arm)
+        if entering or math.dist(here.position, h.motion.position(h.time)) > HANDOVER_OFFSET:
+            h.motion.plan_from(self.arm, here, here, h.time)
         speed = float(np.linalg.norm(h.last_twists[h.arms.index(self.arm), :3]))
         if speed > HANDOVER_SPEED and self._in_state() < HANDOVER_WAIT:
             return
@@ -533,12 +545,13 @@ class Steps:
         return arrived
 
     def _carry(self, goal: Pose, entering: bool, container=None) -> bool:
-        """Follow ``goal`` holding the bunch; True once there. The load gone means the bunch
-        was lost, unless the TCP is over ``container`` (it then rests on the floor). A goal
-        on the way not reached: carry on from where it is; the place pose (the last goal
-        with ``container``) not reached: plan to it again at REPLAN_SPEED_SCALE of the
-        speeds, CARRY_REPLANS times, then let go only if the TCP is over the opening, else
-        stop holding it."""
+        """Follow ``goal`` holding the bunch (toward ``container``: at the transport speeds,
+        out of the plant); True once there. The load gone means the bunch was lost, unless
+        the TCP is over ``container`` (it then rests on the floor). A goal on the way not
+        reached: carry on from where it is; the place pose (the last goal with ``container``)
+        not reached: plan to it again at REPLAN_SPEED_SCALE of the speeds near the plant,
+        CARRY_REPLANS times, then let go only if the TCP is over the opening, else stop
+        holding it."""
         h = self.h
         if entering:
             self._carry_replans = 0
@@ -549,7 +562,7 @@ class Steps:
             self._end_attempt("failed", "the bunch was lost while carried (load gone)")
             self.fire("bunch_lost", self.attempt.reason)
             return False
-        result = self._move(goal, entering)
+        result = self._move(goal, entering, transport=container is not None)
         if result != "goal_failed" or container is None or len(self._carry_goals) > 1:
             return result is not None
         if self._carry_replans < CARRY_REPLANS:
@@ -578,8 +591,9 @@ class Steps:
 
     def _retreat(self, state: WorldState, entering: bool) -> None:
         """Back to the observation pose, the head turned back to the row: the torso turns
-        with it, and the goal (carried with the torso) is followed as it moves, so that the
-        arm ends out of the head camera's view and out of the other arm's way."""
+        with it, and the goal (carried with the torso) is followed as it moves for
+        RETARGET_TIME, so that the arm ends out of the head camera's view and out of the
+        other arm's way."""
         h = self.h
         if entering:
             self.grippers_open()
@@ -588,10 +602,12 @@ class Steps:
             self._goal = h.observation_pose(self.arm)
         else:
             goal = h.observation_pose(self.arm)
-            if math.dist(goal.position, self._goal.position) > RETARGET_DISTANCE:
+            if math.dist(goal.position, self._goal.position) > RETARGET_DISTANCE \
+                    and self._in_state() < RETARGET_TIME:
                 self._goal = goal
-                h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time)
-        result = self._move(self._goal, entering)
+                h.motion.plan_from(self.arm, h.tcp_pose(self.arm), goal, h.time,
+                                   transport=True)
+        result = self._move(self._goal, entering, transport=True)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "back to observe")
 

@@ -74,6 +74,12 @@ HEAD_RATE = 3.0  # rad/s
 # rate (a wrist at ±12 rad/s every other step, seen with kv = 800 and I ≈ 0.05).
 ARM_ARMATURE: tuple[float, ...] = (1.0, 1.0, 0.5, 0.5, 0.3, 0.3, 0.3)
 ARM_SERVO_GAIN: tuple[float, ...] = (740.0, 890.0, 385.0, 520.0, 245.0, 255.0, 245.0)
+# The arm motors' peak torques (N·m), a TIAGo arm's (its published joint efforts: shoulder
+# 39, elbow 17.86, wrist 3 and 6.6). A servo held at its torque limit is integrated
+# explicitly: with a far larger limit, a contact's kick left a wrist ringing at the step rate
+# between ±limit (±2 rad/s every other step at 300 N·m), reading ±20 N on the wrist sensor;
+# a real motor's limit also bounds what an arm pressed against a cane pushes with.
+ARM_TORQUE_LIMITS: tuple[float, ...] = (39.0, 39.0, 17.86, 17.86, 3.0, 6.6, 6.6)
 TORSO_YAW_ARMATURE = 1.0
 TORSO_YAW_SERVO_GAIN = 1200.0
 BASE_YAW_SERVO_GAIN = 12000.0
@@ -119,6 +125,10 @@ ROBOT_CONAFFINITY = COLLIDE_STRUCTURE | COLLIDE_BUNCH | COLLIDE_PLANT
 # solref is mixed in (a cane's softness stays).
 ROBOT_SOLREF = "0.004 1"
 ROBOT_SOLIMP = "0.95 0.99 0.001"
+# The joints' mechanical stops, as stiff: an operator can back-drive a wrist past what its
+# motor holds (3 N·m), and the stop, not the motor, then stops it; MuJoCo's default stop
+# (time constant 10 steps) let such a push sink a wrist 2.2 mrad past its limit.
+JOINT_STOP_SOLREF = "0.004 1"
 SCISSORS_TRAVEL = 0.6
 FINGER_RANGE = f"-0.002 {FINGER_TRAVEL + 0.002}"
 SCISSORS_RANGE = f"-0.05 {SCISSORS_TRAVEL + 0.05}"
@@ -190,38 +200,39 @@ def _arm_xml(side: str) -> str:
     j = arm_joint_names(side)
     lim = ARM_POSITION_LIMITS
     p = side
+    stop = JOINT_STOP_SOLREF
     return f"""
       <body name="{p}_arm_mount" pos="0.05 {sign * ARM_MOUNT_LATERAL:.3f} {SHOULDER_HEIGHT}"
             gravcomp="1">
         <geom type="cylinder" size="0.055 0.04" rgba="0.25 0.25 0.28 1" mass="1.0"/>
         <body name="{p}_arm_link1" gravcomp="1">
-          <joint name="{j[0]}" armature="{ARM_ARMATURE[0]}"
+          <joint name="{j[0]}" armature="{ARM_ARMATURE[0]}" solreflimit="{stop}"
                  axis="0 0 1" range="{lim[0][0]} {lim[0][1]}"/>
           <geom type="cylinder" size="0.05 0.05" pos="0 0 0" rgba="0.8 0.8 0.82 1" mass="1.2"/>
           <body name="{p}_arm_link2" gravcomp="1">
-            <joint name="{j[1]}" armature="{ARM_ARMATURE[1]}"
+            <joint name="{j[1]}" armature="{ARM_ARMATURE[1]}" solreflimit="{stop}"
                  axis="0 1 0" range="{lim[1][0]} {lim[1][1]}"/>
             <geom type="sphere" size="0.055" rgba="0.25 0.25 0.28 1" mass="1.0"/>
             <body name="{p}_arm_link3" gravcomp="1">
-              <joint name="{j[2]}" armature="{ARM_ARMATURE[2]}"
+              <joint name="{j[2]}" armature="{ARM_ARMATURE[2]}" solreflimit="{stop}"
                  axis="1 0 0" range="{lim[2][0]} {lim[2][1]}"/>
               <geom type="capsule" fromto="0.04 0 0 {UPPER_ARM - 0.04} 0 0" size="0.045"
                     rgba="0.8 0.8 0.82 1" mass="1.8"/>
               <body name="{p}_arm_link4" pos="{UPPER_ARM} 0 0" gravcomp="1">
-                <joint name="{j[3]}" armature="{ARM_ARMATURE[3]}"
+                <joint name="{j[3]}" armature="{ARM_ARMATURE[3]}" solreflimit="{stop}"
                  axis="0 1 0" range="{lim[3][0]} {lim[3][1]}"/>
                 <geom type="sphere" size="0.048" rgba="0.25 0.25 0.28 1" mass="0.8"/>
                 <body name="{p}_arm_link5" gravcomp="1">
-                  <joint name="{j[4]}" armature="{ARM_ARMATURE[4]}"
+                  <joint name="{j[4]}" armature="{ARM_ARMATURE[4]}" solreflimit="{stop}"
                  axis="1 0 0" range="{lim[4][0]} {lim[4][1]}"/>
                   <geom type="capsule" fromto="0.04 0 0 {FOREARM - 0.04} 0 0" size="0.04"
                         rgba="0.8 0.8 0.82 1" mass="1.2"/>
                   <body name="{p}_arm_link6" pos="{FOREARM} 0 0" gravcomp="1">
-                    <joint name="{j[5]}" armature="{ARM_ARMATURE[5]}"
+                    <joint name="{j[5]}" armature="{ARM_ARMATURE[5]}" solreflimit="{stop}"
                  axis="0 1 0" range="{lim[5][0]} {lim[5][1]}"/>
                     <geom type="sphere" size="0.04" rgba="0.25 0.25 0.28 1" mass="0.5"/>
                     <body name="{p}_arm_link7" gravcomp="1">
-                      <joint name="{j[6]}" armature="{ARM_ARMATURE[6]}"
+                      <joint name="{j[6]}" armature="{ARM_ARMATURE[6]}" solreflimit="{stop}"
                  axis="1 0 0" range="{lim[6][0]} {lim[6][1]}"/>
                       <geom type="cylinder" fromto="0.0 0 0 {WRIST_TO_FT} 0 0" size="0.035"
                             rgba="0.25 0.25 0.28 1" mass="0.3"/>
@@ -349,9 +360,9 @@ def _actuators_xml() -> list[str]:
                                         2000.0))
     actuators.append(_velocity_actuator("torso_lift", TORSO_LIFT_SPEED, 20000.0, 4000.0))
     for side in ARMS:
-        for name, rate, kv in zip(arm_joint_names(side), ARM_VELOCITY_LIMITS, ARM_SERVO_GAIN,
-                                  strict=True):
-            actuators.append(_velocity_actuator(name, rate, kv, 300.0))
+        for name, rate, kv, torque in zip(arm_joint_names(side), ARM_VELOCITY_LIMITS,
+                                          ARM_SERVO_GAIN, ARM_TORQUE_LIMITS, strict=True):
+            actuators.append(_velocity_actuator(name, rate, kv, torque))
     for name in HEAD_JOINTS:
         actuators.append(_velocity_actuator(name, HEAD_RATE, HEAD_SERVO_GAIN, 20.0))
     for side in ARMS:

@@ -12,6 +12,12 @@ limit, and that move is reported as the primary task's slack. The resulting box 
 consistent (lower ≤ upper) and brings an out-of-range joint back inside at a speed within its
 limit. In discrete time, φ·Ts < 1 guarantees that integrating q̇ over one period Ts never
 crosses a limit: q_max − q_{k+1} ≥ (1 − φ Ts)(q_max − q_k).
+
+The barrier is put at soft limits a margin inside the rated ones, as a real arm's controller
+does (a TIAGo arm's soft limits sit 0.02 rad inside its hard ones): at a limit a velocity
+servo yields to a steady external torque τ by τ / (k_v φ) (no integral action), and an
+operator pushing or a link pressed against a cane then holds the joint beyond the barrier;
+the margin keeps that yield inside the rated range.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from numpy.typing import ArrayLike
 from vendemmia.errors import ConfigurationError
 from vendemmia.robot.kinematics import JointLimits
 from vendemmia.tasks.rows import VelocityBox
-from vendemmia.validation import FloatArray, as_positive, as_vector
+from vendemmia.validation import FloatArray, as_positive, as_vector, real_array
 
 
 @nb.njit(cache=True, nogil=True)
@@ -52,17 +58,37 @@ def cbf_box_into(
         relaxation[j] = max(0.0, vel_lo - cbf_hi) + max(0.0, cbf_lo - vel_hi)
 
 
+def _soft_limits(limits: JointLimits, margin: float | ArrayLike) -> JointLimits:
+    """``limits`` with each bounded position limit moved ``margin`` inside."""
+    n = len(limits.position_lower)
+    value = real_array("margin", margin)
+    inset = as_vector("margin", np.full(n, float(value)) if value.ndim == 0 else value, n)
+    span = limits.position_upper - limits.position_lower
+    if (inset < 0).any() or (2.0 * inset >= span).any():
+        raise ConfigurationError("margin: must be ≥ 0 and less than half of each joint's "
+                                 "position range")
+    return limits._replace(position_lower=limits.position_lower + inset,
+                           position_upper=limits.position_upper - inset)
+
+
 class JointLimitsTask:
     """CBF joint-position limits intersected with joint-velocity limits (Eq. 12).
 
     Args:
-        limits: position and velocity limits of the controlled joints.
+        limits: the rated position and velocity limits of the controlled joints.
         dt: control period Ts (s).
         gain: the CBF gain φ (1/s), a scalar or one per joint; φ·Ts must be < 1.
+        margin: how far inside the rated position limits the barrier sits (rad or m), a
+            scalar or one per joint; ≥ 0 and less than half of each bounded range.
+
+    Attributes:
+        rated: ``limits`` as given.
+        limits: the limits the barrier keeps: the rated ones, positions moved ``margin``
+            inside (the soft limits).
     """
 
-    def __init__(self, limits: JointLimits, dt: float, gain: float | ArrayLike = 10.0) -> None:
-        self.limits = limits
+    def __init__(self, limits: JointLimits, dt: float, gain: float | ArrayLike = 10.0,
+                 margin: float | ArrayLike = 0.0) -> None:
         n = len(limits.position_lower)
         self.dt = as_positive("dt", dt)
         phi = np.broadcast_to(np.asarray(gain, dtype=float), (n,)).copy()
@@ -76,6 +102,8 @@ class JointLimitsTask:
         if (limits.position_lower >= limits.position_upper).any():
             raise ConfigurationError("limits: position_lower must be < position_upper")
         self.gain = phi
+        self.rated = limits
+        self.limits = _soft_limits(limits, margin)
 
     def box(self, q: FloatArray) -> VelocityBox:
         """The velocity box for the current joint positions ``q`` (rad or m)."""

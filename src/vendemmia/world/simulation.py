@@ -53,7 +53,7 @@ from vendemmia.robot.farming_robot import ARMS, JOINT_NAMES, farming_robot_descr
 from vendemmia.validation import FloatArray, as_vector
 from vendemmia.world import mjcf
 from vendemmia.world.config import BREAK_FORCE, WorldConfig
-from vendemmia.world.grip_point import grip_pose
+from vendemmia.world.grip_point import cane_segments, clear_grip, grip_pose
 from vendemmia.world.ground_truth import (
     GroundTruth,
     cut_point,
@@ -175,6 +175,11 @@ class VineyardSim:
 
         self._events: list[Event] = []
         self._events_tuple: tuple[Event, ...] = ()
+        # The canes, which an operator asked again keeps out of the fingers; the requests
+        # per bunch, and the grip (turn, depth) of a bunch asked about again.
+        self._canes = cane_segments(spec.canes)
+        self._requests: dict[int, int] = {}
+        self._grips: dict[int, tuple[float, float | None]] = {}
         self.operator = SimulatedOperator(
             m, self.config.operator, operator_rng, spec.operator_present,
             cut_pose_of=self._operator_goal,
@@ -260,7 +265,9 @@ class VineyardSim:
         perception chose); False if the operator is absent or busy.
 
         The operator brings the tool to the grip a person chooses on that bunch's true
-        peduncle (``world.grip_point``).
+        peduncle (``world.grip_point``); asked about it again, having seen the fingers fail
+        there, to the grip that keeps the canes farthest from the fingers
+        (``grip_point.clear_grip``), for every later request too.
 
         Raises:
             InputError: an unknown arm; ``bunch`` not an int, out of range, negative, or a
@@ -277,6 +284,12 @@ class VineyardSim:
         if not self._tools.attached[bunch]:
             raise InputError("bunch", f"bunch {bunch} is no longer on the vine")
         ok = self.operator.request_help(arm, self.time, bunch)
+        if ok:  # asked again, the operator has seen its grip fail
+            asked = self._requests[bunch] = self._requests.get(bunch, 0) + 1
+            if asked == 2:
+                pts = peduncle_points(self.model, self.data, self.spec.bunches[bunch].name)
+                self._grips[bunch] = clear_grip(pts, self.data.xpos[self._torso_body],
+                                                self.config.operator.grip_drop, self._canes)
         self._events.append(Event(self.time, OPERATOR,
                                   f"help requested for {arm}: {'coming' if ok else 'no answer'}",
                                   arm=arm, bunch=bunch))
@@ -397,7 +410,8 @@ class VineyardSim:
         """Where the operator brings the TCP for bunch ``index``: the grip a person chooses on
         its peduncle (``world.grip_point``), approached horizontally from the robot's torso."""
         pts = peduncle_points(self.model, self.data, self.spec.bunches[index].name)
-        return grip_pose(pts, self.data.xpos[self._torso_body], self.config.operator.grip_drop)
+        torso, drop = self.data.xpos[self._torso_body], self.config.operator.grip_drop
+        return grip_pose(pts, torso, drop, *self._grips.get(index, (0.0, None)))
 
     def ground_truth(self) -> GroundTruth:
         """The true state of every bunch (for evaluation only)."""

@@ -59,7 +59,7 @@ class CompiledEngine(HoldsAddresses):
         self._n, self._arms = n, arms
         self._check = CompiledCheck(solver, LEVEL_NAMES)
         # Constant inputs, from the task objects.
-        adm, lim = tasks.admittance, kin.limits
+        adm, lim = tasks.admittance, tasks.joint_limits.limits
         g = adm.gains
         base = tasks.base
         constants = {
