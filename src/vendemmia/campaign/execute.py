@@ -17,6 +17,12 @@ writes the store.
   machine (``ray.init(num_cpus=...)``), any other address joins an existing one
   (``ray.init(address=...)``, e.g. ``"auto"`` or ``"ray://head:10001"``); the cluster's
   workers must be able to import this package.
+
+Each worker runs one harvest at a time on one CPU: both backends start their workers with
+the numerical libraries' thread pools at one thread (:data:`ONE_THREAD`, unless the
+environment already sets them): with a pool per library and per worker (OpenBLAS, OpenCV,
+OpenMP) two workers on two cores oversubscribed them (`campaigns/speed.toml`, 12 short
+runs: 88 s on 1 worker and 55 s on 2 before, 1.60×; 89 s and 49 s after, 1.82×).
 """
 
 from __future__ import annotations
@@ -38,6 +44,9 @@ from vendemmia.errors import InputError
 OnResult = Callable[[dict[str, Any]], None]
 Runner = Callable[[RunSpec, str], dict[str, Any]]
 MAX_ATTEMPTS = 2  # breakages of the local pool a run may be in flight for
+ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                     "MKL_NUM_THREADS", "NUMBA_NUM_THREADS",
+                                     "OPENCV_FOR_THREADS_NUM")}
 GRACE_S = 30.0  # s beyond a run's time-out before its Ray task is cancelled
 
 
@@ -49,6 +58,12 @@ def failed_result(run: RunSpec, reason: str, started_at: float, traceback: str =
             "finished_at": time.time(), "worker": worker}
 
 
+def _worker_environment() -> dict[str, str]:
+    """The thread settings the workers get: :data:`ONE_THREAD`, the environment's own
+    values first."""
+    return {name: os.environ.get(name, value) for name, value in ONE_THREAD.items()}
+
+
 def run_local(runs: Sequence[RunSpec], out_dir: str, workers: int, on_result: OnResult,
               runner: Runner = execute_run) -> None:
     """Run ``runs`` on ``workers`` local processes (see the module docstring)."""
@@ -57,6 +72,7 @@ def run_local(runs: Sequence[RunSpec], out_dir: str, workers: int, on_result: On
     todo = list(runs)
     attempts = {r.run_id: 0 for r in todo}
     context = multiprocessing.get_context("spawn")
+    os.environ.update(_worker_environment())  # what the spawned workers start with
     while todo:
         broken: list[RunSpec] = []
         with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
@@ -86,7 +102,8 @@ def _connect(address: str, num_cpus: int | None) -> None:
     import ray
 
     options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                               "logging_level": logging.WARNING}
+                               "logging_level": logging.WARNING,
+                               "runtime_env": {"env_vars": _worker_environment()}}
     if address == "local":
         ray.init(num_cpus=num_cpus or os.cpu_count() or 1, **options)
     else:
