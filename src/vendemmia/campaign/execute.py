@@ -31,9 +31,10 @@ import logging
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
 from vendemmia.campaign.spec import RunSpec
@@ -64,6 +65,22 @@ def _worker_environment() -> dict[str, str]:
     return {name: os.environ.get(name, value) for name, value in ONE_THREAD.items()}
 
 
+@contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``values`` set inside the block (what processes spawned there
+    start with), as it was after it."""
+    before = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def run_local(runs: Sequence[RunSpec], out_dir: str, workers: int, on_result: OnResult,
               runner: Runner = execute_run) -> None:
     """Run ``runs`` on ``workers`` local processes (see the module docstring)."""
@@ -72,11 +89,10 @@ def run_local(runs: Sequence[RunSpec], out_dir: str, workers: int, on_result: On
     todo = list(runs)
     attempts = {r.run_id: 0 for r in todo}
     context = multiprocessing.get_context("spawn")
-    os.environ.update(_worker_environment())  # what the spawned workers start with
     while todo:
         broken: list[RunSpec] = []
-        with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                                 mp_context=context) as pool:
+        with _environment(_worker_environment()), ProcessPoolExecutor(
+                max_workers=min(workers, len(todo)), mp_context=context) as pool:
             started = time.time()
             futures: dict[Future, RunSpec] = {pool.submit(runner, r, out_dir): r for r in todo}
             pending = set(futures)

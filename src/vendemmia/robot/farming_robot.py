@@ -125,9 +125,10 @@ ROBOT_CONAFFINITY = COLLIDE_STRUCTURE | COLLIDE_BUNCH | COLLIDE_PLANT
 # solref is mixed in (a cane's softness stays).
 ROBOT_SOLREF = "0.004 1"
 ROBOT_SOLIMP = "0.95 0.99 0.001"
-# The joints' mechanical stops, as stiff: an operator can back-drive a wrist past what its
-# motor holds (3 N·m), and the stop, not the motor, then stops it; MuJoCo's default stop
-# (time constant 10 steps) let such a push sink a wrist 2.2 mrad past its limit.
+# The arm joints' mechanical stops, as stiff: an operator can back-drive a wrist past what
+# its motor holds (3 N·m), and the stop, not the motor, then stops it; MuJoCo's default stop
+# (time constant 10 steps) let such a push sink a wrist 2.2 mrad past its limit. The other
+# joints keep the default (stiff finger stops made the fingers stall on guided grips).
 JOINT_STOP_SOLREF = "0.004 1"
 SCISSORS_TRAVEL = 0.6
 FINGER_RANGE = f"-0.002 {FINGER_TRAVEL + 0.002}"

@@ -175,11 +175,11 @@ class VineyardSim:
 
         self._events: list[Event] = []
         self._events_tuple: tuple[Event, ...] = ()
-        # The canes, which an operator asked again keeps out of the fingers; the requests
-        # per bunch, and the grip (turn, depth) of a bunch asked about again.
+        # The canes, which an operator asked again keeps out of the fingers; the bunches
+        # asked about, and the grip (turn, depth) of each one asked about again.
         self._canes = cane_segments(spec.canes)
-        self._requests: dict[int, int] = {}
-        self._grips: dict[int, tuple[float, float | None]] = {}
+        self._asked: set[int] = set()
+        self._grips: dict[int, tuple[float, float]] = {}
         self.operator = SimulatedOperator(
             m, self.config.operator, operator_rng, spec.operator_present,
             cut_pose_of=self._operator_goal,
@@ -284,12 +284,12 @@ class VineyardSim:
         if not self._tools.attached[bunch]:
             raise InputError("bunch", f"bunch {bunch} is no longer on the vine")
         ok = self.operator.request_help(arm, self.time, bunch)
-        if ok:  # asked again, the operator has seen its grip fail
-            asked = self._requests[bunch] = self._requests.get(bunch, 0) + 1
-            if asked == 2:
-                pts = peduncle_points(self.model, self.data, self.spec.bunches[bunch].name)
-                self._grips[bunch] = clear_grip(pts, self.data.xpos[self._torso_body],
-                                                self.config.operator.grip_drop, self._canes)
+        if ok and bunch in self._asked and bunch not in self._grips:  # its grip failed
+            pts = peduncle_points(self.model, self.data, self.spec.bunches[bunch].name)
+            self._grips[bunch] = clear_grip(pts, self.data.xpos[self._torso_body],
+                                            self.config.operator.grip_drop, self._canes)
+        if ok:
+            self._asked.add(bunch)
         self._events.append(Event(self.time, OPERATOR,
                                   f"help requested for {arm}: {'coming' if ok else 'no answer'}",
                                   arm=arm, bunch=bunch))
@@ -411,7 +411,8 @@ class VineyardSim:
         its peduncle (``world.grip_point``), approached horizontally from the robot's torso."""
         pts = peduncle_points(self.model, self.data, self.spec.bunches[index].name)
         torso, drop = self.data.xpos[self._torso_body], self.config.operator.grip_drop
-        return grip_pose(pts, torso, drop, *self._grips.get(index, (0.0, None)))
+        turn, depth = self._grips.get(index, (0.0, None))
+        return grip_pose(pts, torso, drop, turn, depth)
 
     def ground_truth(self) -> GroundTruth:
         """The true state of every bunch (for evaluation only)."""
