@@ -122,7 +122,8 @@ def _train_perception(args: argparse.Namespace) -> int:
         print(f"vendemmia: training needs the 'train' extra (PyTorch): {exc}", file=sys.stderr)
         return 2
     cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
-                      epochs=args.epochs, threads=args.threads, batch=args.batch)
+                      epochs=args.epochs, threads=args.threads, batch=args.batch,
+                      input_width=args.input_width)
     train(cfg)
     return 0
 
@@ -311,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--seed", type=int, default=0)
     tp.add_argument("--epochs", type=int, default=70)
     tp.add_argument("--batch", type=int, default=8)
+    tp.add_argument("--input-width", type=int, default=512,
+                    help="the network input's width (px, a multiple of 32)")
     tp.add_argument("--threads", type=int, default=None,
                     help="PyTorch threads (default: all cores)")
     tp.set_defaults(handler=_train_perception)

@@ -45,7 +45,9 @@ class Detection:
         kind: ``"bunch"`` or ``"peduncle"``.
         mask: (H, W) bool instance mask (overlapping bunches are separate instances).
         score: calibrated probability in [0, 1] that the detection is right.
-        bbox: (u0, v0, u1, v1) inclusive pixel bounds of the mask.
+        bbox: (u0, v0, u1, v1) inclusive pixel bounds of the instance: the mask's, or for a
+            detector that predicts boxes (the learned one) its box, which holds the mask
+            (a bunch partly behind leaves has a box larger than its visible mask).
         parent: for a peduncle, the index (in the same detection list) of its bunch, or −1.
         features: the raw features the score was computed from (for calibration/debugging).
     """

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -206,15 +206,28 @@ def coco_targets(image: CocoImage, rgb: NDArray[np.uint8], scale: float
 
 @dataclass
 class Sample:
-    """One training image: (H, W, 3) uint8 RGB and its two (H, W) uint8 target maps."""
+    """One training image: (H, W, 3) uint8 RGB, its two (H, W) uint8 target maps and its
+    bunches' boxes (N, 4) float64 (x0, y0, x1, y1) in its pixels, x1 and y1 exclusive."""
 
     rgb: NDArray[np.uint8]
     foreground: NDArray[np.uint8]
     core: NDArray[np.uint8]
     source: str
+    boxes: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
 
 
-def coco_samples(images: list[CocoImage], long_side: int = 512) -> list[Sample]:
+def mask_boxes(masks: list[NDArray[np.bool_]]) -> NDArray[np.float64]:
+    """(N, 4) boxes (x0, y0, x1, y1), x1 and y1 exclusive, of non-empty masks."""
+    out = []
+    for m in masks:
+        rows = np.flatnonzero(m.any(axis=1))
+        cols = np.flatnonzero(m.any(axis=0))
+        if rows.size:
+            out.append((cols[0], rows[0], cols[-1] + 1, rows[-1] + 1))
+    return np.asarray(out, float).reshape(-1, 4)
+
+
+def coco_samples(images: list[CocoImage], long_side: int = 768) -> list[Sample]:
     """Photos resized to ``long_side`` px (longest side) with their targets."""
     out = []
     for im in images:
@@ -223,7 +236,7 @@ def coco_samples(images: list[CocoImage], long_side: int = 512) -> list[Sample]:
         rgb = cv2.resize(rgb, (round(rgb.shape[1] * scale), round(rgb.shape[0] * scale)),
                          interpolation=cv2.INTER_AREA)
         fg, core = coco_targets(im, rgb, scale)
-        out.append(Sample(rgb, fg, core, "real"))
+        out.append(Sample(rgb, fg, core, "real", im.boxes * scale))
     return out
 
 
@@ -238,31 +251,43 @@ def rendered_sample(rgb: NDArray[np.uint8], category: NDArray[np.uint8],
         # The gaps between a bunch's berries are not supervised as foreground or not.
         fg[solid(m) & (fg == 0)] = IGNORE
     fg[bunch] = 1  # slivers below 20 px stay foreground
-    return Sample(np.ascontiguousarray(rgb), fg, core, "rendered")
+    return Sample(np.ascontiguousarray(rgb), fg, core, "rendered", mask_boxes(masks))
 
 
-def render_samples(seeds: list[int], progress=None) -> list[Sample]:
-    """Rendered views of the world (head view at the target bunch, and a wrist view at a
-    random bunch's peduncle 0.25–0.45 m away) for the scenes of ``seeds``."""
+def rendered_views(seeds: list[int], random_bunch: bool, progress=None):
+    """``(frame, segmentation)`` pairs of the world's scenes for ``seeds`` (scenario
+    ``SCENARIO_NAMES[seed % len(SCENARIO_NAMES)]``): the head view at the target bunch and a wrist view at a
+    bunch's peduncle (``random_bunch``: a random bunch 0.25–0.45 m away, else the target at
+    the evaluation's distance). Odd seeds are drawn with the vineyard's look and stereo depth
+    (``WorldConfig.vineyard()``), even ones with the default look: both looks in the data."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vendemmia.perception.evaluation import labelled_views
     from vendemmia.world import simulation
+    from vendemmia.world.config import WorldConfig
     from vendemmia.world.scenario import SCENARIO_NAMES
 
-    sim = simulation.VineyardSim()
-    out = []
+    sims = (simulation.VineyardSim(), simulation.VineyardSim(WorldConfig.vineyard()))
     try:
         for s in seeds:
-            rng = np.random.default_rng(s)
+            sim = sims[s % 2]
             sim.reset(SCENARIO_NAMES[s % len(SCENARIO_NAMES)], s)
             gt = sim.ground_truth()
-            b = gt.bunches[int(rng.integers(len(gt.bunches)))]
-            for frame, seg in labelled_views(sim, b, float(rng.uniform(0.25, 0.45))):
-                out.append(rendered_sample(frame.rgb, seg.category, seg.instance))
+            if random_bunch:
+                rng = np.random.default_rng(s)
+                b = gt.bunches[int(rng.integers(len(gt.bunches)))]
+                yield from labelled_views(sim, b, float(rng.uniform(0.25, 0.45)))
+            else:
+                yield from labelled_views(sim, gt.target_bunch)
             if progress is not None:
                 progress()
     finally:
-        sim.close()
-    return out
+        for sim in sims:
+            sim.close()
+
+
+def render_samples(seeds: list[int], progress=None) -> list[Sample]:
+    """Training samples of :func:`rendered_views` (a random bunch's wrist view)."""
+    return [rendered_sample(frame.rgb, seg.category, seg.instance)
+            for frame, seg in rendered_views(seeds, True, progress)]

@@ -6,9 +6,13 @@ geometrically as by the classical backend.
 1. the frame's RGB is resized to the network's input (``input_width`` wide, the height in
    proportion rounded to a multiple of 32) and normalised;
 2. the ONNX model (shipped in ``vendemmia/perception/weights/``, run by ONNX Runtime on the
-   CPU; nothing is downloaded) gives foreground and core logits at a quarter of that size;
-3. :mod:`~vendemmia.perception.learned.postprocess` turns them into disjoint bunch instances
-   at the input's size with calibrated scores, and their masks at the frame's size;
+   CPU; nothing is downloaded) gives foreground and core logits, and (the box head) a
+   centre heatmap and four side distances, at a quarter of that size;
+3. the box head's peaks give the bunches' boxes
+   (:func:`~vendemmia.perception.learned.box_head.decode`), and
+   :mod:`~vendemmia.perception.learned.postprocess` gives each a mask (the foreground in its
+   box) and a calibrated score; boxes and masks are scaled to the frame's size (a model
+   without a box head: instances from the core seeds, as the post-processing describes);
 4. when the frame has depth readings, each bunch's peduncle candidates are searched above it
    with the classical backend's geometric search
    (:meth:`~vendemmia.perception.colour_detector.ColourDetector.peduncle_candidates`: colour
@@ -35,6 +39,7 @@ from vendemmia.camera import RgbdFrame
 from vendemmia.errors import ConfigurationError, InputError
 from vendemmia.perception import localisation as loc
 from vendemmia.perception.detector import check_frame
+from vendemmia.perception.learned import box_head as bh
 from vendemmia.perception.learned import postprocess as post
 from vendemmia.perception.types import BUNCH, PEDUNCLE, Detection, mask_bbox
 
@@ -44,7 +49,8 @@ MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 
 Forward = Callable[[NDArray[np.float32]], NDArray[np.float32]]
-"""(1, 3, h, w) normalised image → (1, 2, h/4, w/4) logits."""
+"""(1, 3, h, w) normalised image → (1, C, h/4, w/4) maps (C = 2: mask head only, 7: with
+the box head; see :mod:`~vendemmia.perception.learned.network`)."""
 
 
 def default_model_path() -> Path:
@@ -134,25 +140,32 @@ class LearnedDetector:
             self._colour = ColourDetector()
         return self._colour
 
-    def probabilities(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.float32],
-                                                              NDArray[np.float32]]:
-        """Foreground and core probabilities, each (h, w) at the network input's size, of an
-        (H, W, 3) uint8 image."""
+    def _maps(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.float32], tuple[int, int]]:
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8 or min(rgb.shape[:2]) < 8:
             raise InputError("rgb", f"expected (H, W, 3) uint8 with H, W >= 8, got "
                              f"{rgb.dtype} {rgb.shape}")
         size = input_size(rgb.shape[0], rgb.shape[1], self.input_width)
         logits = np.asarray(self.forward(preprocess(rgb, size)))
-        if logits.ndim != 4 or logits.shape[:2] != (1, 2):
+        if logits.ndim != 4 or logits.shape[0] != 1 or logits.shape[1] not in (2, 7):
             raise ConfigurationError(f"the model returned shape {logits.shape}, expected "
-                                     "(1, 2, h, w)")
-        return post.probabilities(logits[0], size)
+                                     "(1, 2 or 7, h, w)")
+        return logits[0], size
+
+    def probabilities(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.float32],
+                                                              NDArray[np.float32]]:
+        """Foreground and core probabilities, each (h, w) at the network input's size, of an
+        (H, W, 3) uint8 image."""
+        logits, size = self._maps(rgb)
+        return post.probabilities(logits[:2], size)
 
     def bunches(self, rgb: NDArray[np.uint8]) -> list[Detection]:
         """Bunch detections (masks of the image's size, calibrated scores) of an RGB image."""
         t0 = time.perf_counter()
-        p_fg, p_core = self.probabilities(rgb)
+        logits, size = self._maps(rgb)
+        if logits.shape[0] == 7:
+            return self._box_bunches(rgb, logits, size, t0)
+        p_fg, p_core = post.probabilities(logits[:2], size)
         t1 = time.perf_counter()
         labels, n = post.instances(p_fg, p_core)
         feats = post.instance_features(labels, n, p_fg, p_core)
@@ -162,6 +175,36 @@ class LearnedDetector:
             if not mask.any():
                 continue
             out.append(Detection(BUNCH, mask, float(scores[k]), mask_bbox(mask), -1,
+                                 tuple(float(f) for f in feats[k])))
+        self.last_timing = {"network_s": t1 - t0, "instances_s": time.perf_counter() - t1}
+        return out
+
+    def _box_bunches(self, rgb: NDArray[np.uint8], maps: NDArray[np.float32],
+                     size: tuple[int, int], t0: float) -> list[Detection]:
+        """Bunches from the box head: boxes, their masks (the foreground in the box) and
+        calibrated scores; boxes and masks at the image's size."""
+        t1 = time.perf_counter()
+        heat = 1.0 / (1.0 + np.exp(-maps[2].astype(np.float32)))
+        boxes, peaks, _ = bh.decode(heat, bh.side_distances(maps[3:7]))
+        p_fg = post.probabilities(maps[:2], size)[0]
+        labels, feats = post.box_instances(boxes, peaks, p_fg)
+        scores = self.calibration(feats) if len(boxes) else np.zeros(0)
+        height, width = rgb.shape[:2]
+        sx, sy = width / size[1], height / size[0]
+        masks = post.full_masks(labels, len(boxes), (height, width))
+        out = []
+        for k, mask in enumerate(masks):
+            x0, y0, x1, y1 = boxes[k]
+            u0, v0 = max(int(np.floor(x0 * sx)), 0), max(int(np.floor(y0 * sy)), 0)
+            u1 = min(int(np.ceil(x1 * sx)) - 1, width - 1)
+            v1 = min(int(np.ceil(y1 * sy)) - 1, height - 1)
+            if u1 < u0 or v1 < v0:
+                continue
+            inside = np.zeros_like(mask)
+            inside[v0: v1 + 1, u0: u1 + 1] = mask[v0: v1 + 1, u0: u1 + 1]
+            if not inside.any():
+                continue
+            out.append(Detection(BUNCH, inside, float(scores[k]), (u0, v0, u1, v1), -1,
                                  tuple(float(f) for f in feats[k])))
         self.last_timing = {"network_s": t1 - t0, "instances_s": time.perf_counter() - t1}
         return out

@@ -1,9 +1,12 @@
 """The bunch network (PyTorch, training only): EfficientNet-Lite0 encoder, a small FPN decoder.
 
 Input: (B, 3, H, W) float32 RGB normalised with :data:`MEAN` / :data:`STD` (H, W multiples
-of 32). Output: (B, 2, H/4, W/4) float32 logits, channel :data:`FOREGROUND` (the pixel is on
-a bunch) and channel :data:`CORE` (the pixel is in the inner part of a bunch, away from its
-outline: touching bunches have separate cores, the seeds of the instances).
+of 32). Output: (B, 7, H/4, W/4) float32, channel :data:`FOREGROUND` (logit: the pixel is on
+a bunch), channel :data:`CORE` (logit: the pixel is in the inner part of a bunch, away from
+its outline), channel :data:`CENTRE` (logit: a bunch's box is centred on this cell) and
+channels :data:`SIDES` (the log of the distances, in cells of 4 px, from the cell's centre
+to the left, top, right and bottom sides of the box centred there; see
+:mod:`~vendemmia.perception.learned.box_head`).
 
 The encoder follows EfficientNet-Lite0 (no squeeze-excitation, ReLU6, stem and head not
 rescaled) and takes the ImageNet-pretrained state dict of the ``efficientnet-lite0-pytorch-
@@ -24,6 +27,10 @@ MEAN = (0.485, 0.456, 0.406)
 STD = (0.229, 0.224, 0.225)
 FOREGROUND = 0
 CORE = 1
+CENTRE = 2
+SIDES = slice(3, 7)
+CHANNELS = 7
+HEAT_PRIOR = 0.01  # initial centre probability (the heatmap's bias)
 OUTPUT_STRIDE = 4
 
 # (kernel, stride, expansion, output channels, repeats) per stage of EfficientNet-Lite0.
@@ -90,7 +97,8 @@ def _conv_bn(cin: int, cout: int, kernel: int = 3) -> nn.Sequential:
 
 
 class BunchNet(nn.Module):
-    """Encoder + FPN decoder → (B, 2, H/4, W/4) logits (see module docstring).
+    """Encoder + FPN decoder → (B, 7, H/4, W/4) maps (see module docstring): a mask head
+    (foreground, core) and a box head (centre, four sides) on the same decoder features.
 
     Args:
         width: channels of the decoder.
@@ -102,6 +110,12 @@ class BunchNet(nn.Module):
         self.lateral = nn.ModuleList(nn.Conv2d(c, width, 1) for c in Encoder.channels)
         self.smooth = nn.ModuleList(_conv_bn(width, width) for _ in Encoder.channels[:-1])
         self.head = nn.Sequential(_conv_bn(width, width), nn.Conv2d(width, 2, 1))
+        self.box = nn.Sequential(_conv_bn(width, width), _conv_bn(width, width),
+                                 nn.Conv2d(width, 5, 1))
+        with torch.no_grad():
+            bias = self.box[-1].bias
+            bias[0] = float(torch.log(torch.tensor(HEAT_PRIOR / (1 - HEAT_PRIOR))))
+            bias[1:] = 1.0
 
     def freeze_stem(self, blocks: int = 3) -> None:
         """Freeze the stem and the first ``blocks`` encoder blocks (their batch norms too):
@@ -125,7 +139,7 @@ class BunchNet(nn.Module):
         for i in range(len(feats) - 2, -1, -1):
             y = F.interpolate(y, scale_factor=2.0, mode="nearest")
             y = self.smooth[i](y + self.lateral[i](feats[i]))
-        return self.head(y)
+        return torch.cat([self.head(y), self.box(y)], dim=1)
 
 
 def load_pretrained_encoder(net: BunchNet, path: str | Path | None = None) -> int:

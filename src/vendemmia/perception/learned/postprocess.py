@@ -1,4 +1,15 @@
-"""From the network's two maps to bunch instances with calibrated scores (NumPy/OpenCV).
+"""From the network's maps to bunch instances with calibrated scores (NumPy/OpenCV).
+
+With the box head (:func:`box_instances`, the shipped model): the boxes decoded from the
+centre heatmap and side distances (:func:`~vendemmia.perception.learned.box_head.decode`)
+are the instances; each one's mask is the foreground (``p_fg > 0.5``) inside its box, a
+pixel in several boxes going to the box whose centre is nearest relative to its size; a box
+with no foreground pixel gets the inner ellipse of its box (:data:`FALLBACK_ELLIPSE` of
+it). Its score is a logistic calibration of :data:`BOX_FEATURES` (the logit of its peak
+heat, the logit of its mask's mean ``p_fg``, the share of its box its mask covers, the log
+of its box's area over the image's).
+
+With the mask head only (models without a box head), from the foreground and core maps:
 
 1. The (2, h, w) logits are resized to the network input's size (the *work* size, four
    times theirs) and turned into probabilities: foreground ``p_fg`` and core ``p_core``.
@@ -27,16 +38,20 @@ from scipy import ndimage
 MIN_CORE_FRACTION = 4e-5
 MIN_AREA_FRACTION = 4e-4
 FEATURES = ("logit_mean_fg", "logit_mean_core", "max_core", "log_area")
+BOX_FEATURES = ("logit_peak", "logit_mean_fg", "fg_fill", "log_area")
+FALLBACK_ELLIPSE = 0.6
 LOGIT_CLIP = 8.0
 _KERNEL3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
 @dataclass(frozen=True)
 class PlattCalibration:
-    """score = sigmoid(weights · features + bias); features as :data:`FEATURES`."""
+    """score = sigmoid(weights · features + bias); ``features`` names them
+    (:data:`FEATURES` or :data:`BOX_FEATURES`)."""
 
     weights: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
     bias: float = 0.0
+    features: tuple[str, ...] = FEATURES
 
     def __call__(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, 4) features → (N,) scores in [0, 1]."""
@@ -45,18 +60,20 @@ class PlattCalibration:
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready form."""
-        return {"features": list(FEATURES), "weights": list(self.weights), "bias": self.bias}
+        return {"features": list(self.features), "weights": list(self.weights),
+                "bias": self.bias}
 
     @classmethod
     def from_dict(cls, d: dict) -> PlattCalibration:
         """Inverse of :meth:`as_dict`."""
-        return cls(tuple(float(w) for w in d["weights"]), float(d["bias"]))
+        return cls(tuple(float(w) for w in d["weights"]), float(d["bias"]),
+                   tuple(str(f) for f in d.get("features", FEATURES)))
 
 
 def fit_platt(features: NDArray[np.float64], labels: NDArray[np.bool_], l2: float = 1e-2,
-              iterations: int = 100) -> PlattCalibration:
+              iterations: int = 100, names: tuple[str, ...] = FEATURES) -> PlattCalibration:
     """Logistic regression (Newton steps, a small L2 penalty on the weights) of ``labels``
-    (N,) bool on ``features`` (N, 4)."""
+    (N,) bool on ``features`` (N, 4), whose names are ``names``."""
     x = np.column_stack([np.asarray(features, dtype=float), np.ones(len(features))])
     y = np.asarray(labels, dtype=float)
     w = np.zeros(x.shape[1])
@@ -70,7 +87,7 @@ def fit_platt(features: NDArray[np.float64], labels: NDArray[np.bool_], l2: floa
         w -= step
         if np.abs(step).max() < 1e-8:
             break
-    return PlattCalibration(tuple(float(v) for v in w[:-1]), float(w[-1]))
+    return PlattCalibration(tuple(float(v) for v in w[:-1]), float(w[-1]), tuple(names))
 
 
 def probabilities(logits: NDArray[np.float32], size: tuple[int, int]
@@ -171,3 +188,60 @@ def full_masks(labels: NDArray[np.int32], n: int, size: tuple[int, int]
             m[sl] = up[sl] == k + 1
         out.append(m)
     return out
+
+
+def box_instances(boxes: NDArray[np.float64], peaks: NDArray[np.float64],
+                  p_fg: NDArray[np.float32]
+                  ) -> tuple[NDArray[np.int32], NDArray[np.float64]]:
+    """Disjoint masks of decoded boxes (see module docstring) and their features.
+
+    ``boxes`` (n, 4) in work-size px (x0, y0, x1, y1, x1 and y1 exclusive), ``peaks`` (n,)
+    their peak heat, ``p_fg`` (H, W) the foreground probability at the work size. Returns
+    (H, W) labels (0 none, k + 1 for box k) and (n, 4) features (:data:`BOX_FEATURES`).
+    """
+    h, w = p_fg.shape
+    n = len(boxes)
+    labels = np.zeros((h, w), np.int32)
+    if n == 0:
+        return labels, np.zeros((0, len(BOX_FEATURES)))
+    fg = p_fg > 0.5
+    best = np.full((h, w), np.inf, np.float32)
+    spans = []
+    for k, (x0, y0, x1, y1) in enumerate(boxes):
+        c0, r0 = max(int(np.floor(x0)), 0), max(int(np.floor(y0)), 0)
+        c1, r1 = min(int(np.ceil(x1)), w), min(int(np.ceil(y1)), h)
+        spans.append((r0, r1, c0, c1))
+        if r1 <= r0 or c1 <= c0:
+            continue
+        yy = (np.arange(r0, r1, dtype=np.float32)[:, None] + 0.5 - 0.5 * (y0 + y1)) \
+            / max(0.5 * (y1 - y0), 0.5)
+        xx = (np.arange(c0, c1, dtype=np.float32)[None, :] + 0.5 - 0.5 * (x0 + x1)) \
+            / max(0.5 * (x1 - x0), 0.5)
+        dist = xx**2 + yy**2
+        sub_best = best[r0:r1, c0:c1]
+        take = fg[r0:r1, c0:c1] & (dist < sub_best)
+        sub_best[take] = dist[take]
+        labels[r0:r1, c0:c1][take] = k + 1
+    flat = labels.ravel()
+    area = np.bincount(flat, minlength=n + 1)[1:].astype(float)
+    sum_fg = np.bincount(flat, weights=p_fg.ravel(), minlength=n + 1)[1:]
+    feats = np.zeros((n, len(BOX_FEATURES)))
+    for k, (r0, r1, c0, c1) in enumerate(spans):
+        box_area = max((r1 - r0) * (c1 - c0), 1)
+        if area[k] == 0 and r1 > r0 and c1 > c0:
+            # No foreground in the box (e.g. a bunch behind leaves): its inner ellipse.
+            ell = np.zeros((r1 - r0, c1 - c0), np.uint8)
+            axes = (max(round(0.5 * FALLBACK_ELLIPSE * (c1 - c0)), 1),
+                    max(round(0.5 * FALLBACK_ELLIPSE * (r1 - r0)), 1))
+            cv2.ellipse(ell, ((c1 - c0) // 2, (r1 - r0) // 2), axes, 0.0, 0.0, 360.0, 1, -1)
+            sub = labels[r0:r1, c0:c1]
+            put = (ell > 0) & (sub == 0)
+            sub[put] = k + 1
+            mean_fg = float(p_fg[r0:r1, c0:c1][put].mean()) if put.any() else 0.0
+            fill = 0.0
+        else:
+            mean_fg = sum_fg[k] / max(area[k], 1.0)
+            fill = area[k] / box_area
+        feats[k] = (float(_logit(np.array([peaks[k]]))[0]), float(_logit(np.array([mean_fg]))[0]),
+                    fill, np.log(box_area / (h * w)))
+    return labels, feats

@@ -5,11 +5,14 @@
    for the scenes of seeds ``RENDER_SEEDS`` (training) and ``CALIBRATION_SEEDS`` (held out),
    labelled by its segmentation. The evaluation's scenes (seeds 0–49) are not used.
 2. Training: random crops (:mod:`~vendemmia.perception.learned.augment`), a photo with
-   probability :data:`PHOTO_SHARE`, else a render; loss = BCE + soft Dice on both maps
-   (ignored pixels left out); AdamW with a cosine schedule; the stem and first
+   probability :data:`PHOTO_SHARE`, else a render; loss = BCE + soft Dice on the mask
+   head's two maps (ignored pixels left out) + the box head's centre focal loss and GIoU
+   loss (:func:`_box_loss`, on the boxes of all bunches); AdamW with a cosine schedule; the stem and first
    three blocks of the ImageNet-pretrained encoder frozen. Seeded (NumPy and PyTorch).
-3. Export to ONNX; the scores' logistic calibration is fitted on the held-out photos and
-   renders, with the detector as shipped (ONNX Runtime, the same post-processing).
+3. Export to ONNX; the scores' logistic calibration is fitted on held-out photos (the first
+   :data:`CALIBRATION_FRACTION` of the training photos in the split's SHA-1 order, never
+   trained on; the validation photos are used by nothing here) and the held-out renders,
+   with the detector as shipped (ONNX Runtime, the same post-processing).
 
 Writes into ``out``: ``bunch_net.onnx``, ``bunch_net.json`` (input width, calibration,
 seed, epochs, commit, split, duration), ``bunch_net.pt`` (the PyTorch state dict, to check
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from vendemmia.errors import InputError
+from vendemmia.perception.learned import box_head as BH  # noqa: N812
 from vendemmia.perception.learned import data as D  # noqa: N812
 from vendemmia.perception.learned import postprocess as post
 from vendemmia.perception.learned.augment import augment
@@ -36,7 +40,9 @@ from vendemmia.perception.learned.detector import MEAN, MODEL_NAME, STD, Learned
 RENDER_SEEDS = tuple(range(1000, 1060))
 CALIBRATION_SEEDS = tuple(range(900, 912))
 PHOTO_SHARE = 0.6
-INPUT_WIDTH = 384
+CALIBRATION_FRACTION = 0.12  # of the training photos (by the same SHA-1 order): 8 of 67
+INPUT_WIDTH = 512
+GIOU_WEIGHT = 5.0
 STATE_NAME = "bunch_net.pt"
 
 
@@ -50,6 +56,8 @@ class TrainConfig:
         seed: seeds NumPy's and PyTorch's generators.
         epochs: passes over the training images (photos + renders), one crop each.
         batch: crops per step; ``crop``: their side (px).
+        input_width: the network input's width at inference (px, a multiple of 32): the
+            scale the crops are drawn around and the exported model's.
         lr: peak learning rate; ``weight_decay``: AdamW's.
         threads: PyTorch threads (None: all cores).
         render_seeds, calibration_seeds: scenes rendered for training / calibration.
@@ -61,6 +69,7 @@ class TrainConfig:
     epochs: int = 70
     batch: int = 8
     crop: int = 256
+    input_width: int = INPUT_WIDTH
     lr: float = 2e-3
     weight_decay: float = 1e-4
     threads: int | None = None
@@ -69,12 +78,13 @@ class TrainConfig:
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch", "crop"):
+        for name in ("epochs", "batch", "crop", "input_width"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(name, f"must be a positive integer, got {v!r}")
-        if self.crop % 32:
-            raise InputError("crop", f"must be a multiple of 32, got {self.crop}")
+        for name in ("crop", "input_width"):
+            if getattr(self, name) % 32:
+                raise InputError(name, f"must be a multiple of 32, got {getattr(self, name)}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError("seed", f"must be an integer >= 0, got {self.seed!r}")
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
@@ -127,18 +137,59 @@ def _loss(logits, fg, core):
 
 
 def _batch(samples_real, samples_rendered, rng, cfg: TrainConfig):
+    """Images (B, 3, crop, crop), the mask targets (B, crop, crop) and the box targets
+    (:func:`~vendemmia.perception.learned.box_head.box_targets`, stacked) of one step."""
     import torch
 
-    imgs, fgs, cores = [], [], []
+    imgs, fgs, cores, boxes = [], [], [], []
+    grid = (cfg.crop // BH.STRIDE, cfg.crop // BH.STRIDE)
     for _ in range(cfg.batch):
         pool = samples_real if (rng.random() < PHOTO_SHARE or not samples_rendered) \
             else samples_rendered
-        rgb, fg, core = augment(pool[int(rng.integers(len(pool)))], rng, cfg.crop)
-        imgs.append((rgb.astype(np.float32) / 255.0 - MEAN) / STD)
-        fgs.append(fg)
-        cores.append(core)
+        c = augment(pool[int(rng.integers(len(pool)))], rng, cfg.crop, cfg.input_width)
+        imgs.append((c.rgb.astype(np.float32) / 255.0 - MEAN) / STD)
+        fgs.append(c.foreground)
+        cores.append(c.core)
+        valid = c.valid[BH.STRIDE // 2:: BH.STRIDE, BH.STRIDE // 2:: BH.STRIDE]
+        boxes.append(BH.box_targets(c.boxes, grid, c.ignored, valid))
     x = torch.from_numpy(np.stack(imgs).transpose(0, 3, 1, 2).copy())
-    return x, torch.from_numpy(np.stack(fgs)), torch.from_numpy(np.stack(cores))
+    box_t = tuple(torch.from_numpy(np.stack([b[k] for b in boxes])) for k in range(4))
+    return x, torch.from_numpy(np.stack(fgs)), torch.from_numpy(np.stack(cores)), box_t
+
+
+def _box_loss(out, heat, sides, weight, heat_mask):
+    """The box head's loss on (B, 5, h, w) outputs: the penalty-reduced focal loss of the
+    centre heatmap (CenterNet: α = 2, β = 4, over the number of centres) plus
+    :data:`GIOU_WEIGHT` × the GIoU loss of the side distances (weighted per cell, per box
+    summing to 1, over the number of boxes). Returns (focal, giou) tensors."""
+    import torch
+    import torch.nn.functional as F  # noqa: N812
+
+    logit = out[:, 0]
+    p = torch.sigmoid(logit).clamp(1e-4, 1 - 1e-4)
+    pos = (heat >= 0.999).float() * heat_mask
+    neg = (1.0 - pos) * heat_mask
+    log_p = F.logsigmoid(logit)
+    log_q = F.logsigmoid(-logit)
+    focal = -(pos * (1 - p) ** 2 * log_p + neg * (1 - heat) ** 4 * p ** 2 * log_q).sum()
+    n_pos = pos.sum().clamp(min=1.0)
+    d = torch.exp(out[:, 1:5].clamp(*BH.LOG_SIDE_CLIP))
+    t = sides
+    sel = weight > 0
+    if not bool(sel.any()):
+        return focal / n_pos, out.new_zeros(())
+    dl, dt, dr, db = (d[:, k][sel] for k in range(4))
+    tl, tt, tr, tb = (t[:, k][sel] for k in range(4))
+    inter = (torch.minimum(dl, tl) + torch.minimum(dr, tr)) * \
+        (torch.minimum(dt, tt) + torch.minimum(db, tb))
+    union = (dl + dr) * (dt + db) + (tl + tr) * (tt + tb) - inter
+    hull = (torch.maximum(dl, tl) + torch.maximum(dr, tr)) * \
+        (torch.maximum(dt, tt) + torch.maximum(db, tb))
+    iou = inter / union.clamp(min=1e-6)
+    giou = iou - (hull - union) / hull.clamp(min=1e-6)
+    w = weight[sel]
+    n_box = w.sum().clamp(min=1.0)
+    return focal / n_pos, (w * (1.0 - giou)).sum() / n_box
 
 
 def calibration_data(detector: LearnedDetector, photos: list[D.CocoImage],
@@ -167,7 +218,7 @@ def calibration_data(detector: LearnedDetector, photos: list[D.CocoImage],
         xs.append(feats)
         ys.append(greedy_match(mask_iou([d.mask for d in dets], masks), feats[:, 0]))
     if not xs:
-        return np.zeros((0, len(post.FEATURES))), np.zeros(0, bool)
+        return np.zeros((0, len(detector.calibration.features))), np.zeros(0, bool)
     return np.concatenate(xs), np.concatenate(ys)
 
 
@@ -196,8 +247,9 @@ def train(cfg: TrainConfig, console=None) -> dict:
     rng = np.random.default_rng(cfg.seed)
     photos = D.load_coco(cfg.data)
     train_photos, val_photos = D.split_images(photos)
-    console.print(f"photos: {len(train_photos)} train, {len(val_photos)} validation "
-                  f"(SHA-1 split of {cfg.data})")
+    train_photos, calib_photos = D.split_images(train_photos, CALIBRATION_FRACTION)
+    console.print(f"photos: {len(train_photos)} train, {len(calib_photos)} calibration, "
+                  f"{len(val_photos)} validation (SHA-1 split of {cfg.data})")
     real = D.coco_samples(train_photos)
     progress_cols = (TextColumn("{task.description}"), BarColumn(),
                      TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
@@ -223,7 +275,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
     with log_path.open("w", newline="") as fh, Progress(*progress_cols, console=console) as bar:
         writer = csv.writer(fh)
         writer.writerow(["step", "epoch", "lr", "loss", "bce_foreground", "bce_core", "dice",
-                         "seconds"])
+                         "focal_centre", "giou", "seconds"])
         task = bar.add_task("training", total=total, info="")
         for step in range(total):
             frac = step / max(total - 1, 1)
@@ -231,8 +283,13 @@ def train(cfg: TrainConfig, console=None) -> dict:
                            * 0.5 * (1.0 + np.cos(np.pi * frac)))
             for g in opt.param_groups:
                 g["lr"] = lr
-            x, fg, core = _batch(real, rendered, rng, cfg)
-            loss, parts = _loss(net(x), fg, core)
+            x, fg, core, box_t = _batch(real, rendered, rng, cfg)
+            out = net(x)
+            loss, parts = _loss(out[:, :2], fg, core)
+            focal, giou = _box_loss(out[:, 2:], *box_t)
+            loss = loss + focal + GIOU_WEIGHT * giou
+            parts = (float(loss.detach()), *parts[1:], float(focal.detach()),
+                     float(giou.detach()))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -246,17 +303,23 @@ def train(cfg: TrainConfig, console=None) -> dict:
                                              f"loss {smooth:.3f}")
     net.eval()
     torch.save(net.state_dict(), cfg.out / STATE_NAME)
-    onnx_path = export_onnx(net, cfg.out / MODEL_NAME, 288, INPUT_WIDTH)
-    meta = {"input_width": INPUT_WIDTH, "calibration": post.PlattCalibration().as_dict()}
+    onnx_path = export_onnx(net, cfg.out / MODEL_NAME, 3 * cfg.input_width // 4,
+                            cfg.input_width)
+    meta = {"input_width": cfg.input_width, "head": "box",
+            "calibration": post.PlattCalibration(features=post.BOX_FEATURES).as_dict()}
     detector = LearnedDetector(onnx_path, threads=cfg.threads, peduncles=False, metadata=meta)
-    x, y = calibration_data(detector, val_photos, held_out)
-    calib = post.fit_platt(x, y) if len(y) and y.any() and not y.all() \
-        else post.PlattCalibration()
+    x, y = calibration_data(detector, calib_photos, held_out)
+    calib = post.fit_platt(x, y, names=post.BOX_FEATURES) \
+        if len(y) and y.any() and not y.all() \
+        else post.PlattCalibration(features=post.BOX_FEATURES)
     meta = {
-        "input_width": INPUT_WIDTH,
+        "input_width": cfg.input_width,
+        "head": "box",
         "calibration": calib.as_dict(),
         "calibration_detections": len(y),
         "calibration_right": int(y.sum()),
+        "calibration_confident": int((calib(x) >= 0.9).sum()) if len(y) else 0,
+        "calibration_confident_right": int(y[calib(x) >= 0.9].sum()) if len(y) else 0,
         "seed": cfg.seed,
         "epochs": cfg.epochs,
         "steps": total,
@@ -267,6 +330,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
         "commit": _commit(),
         "data": str(cfg.data),
         "validation_images": sorted(im.name for im in val_photos),
+        "calibration_images": sorted(im.name for im in calib_photos),
         "train_images": len(train_photos),
         "render_seeds": [min(cfg.render_seeds), max(cfg.render_seeds)],
         "calibration_seeds": [min(cfg.calibration_seeds), max(cfg.calibration_seeds)],
@@ -286,28 +350,15 @@ def train(cfg: TrainConfig, console=None) -> dict:
 def _render_with_instances(seeds, progress) -> list[tuple[np.ndarray, np.ndarray]]:
     """Held-out rendered views with their (H, W) int32 bunch instance maps (0 = none,
     bunches of ≥ 500 px as the simulated evaluation counts them)."""
-    import os
+    from vendemmia.perception.evaluation import MIN_BUNCH_PIXELS
 
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from vendemmia.perception.evaluation import MIN_BUNCH_PIXELS, labelled_views
-    from vendemmia.world import simulation
-    from vendemmia.world.scenario import SCENARIO_NAMES
-
-    sim = simulation.VineyardSim()
     out = []
-    try:
-        for s in seeds:
-            sim.reset(SCENARIO_NAMES[s % len(SCENARIO_NAMES)], s)
-            gt = sim.ground_truth()
-            for frame, seg in labelled_views(sim, gt.target_bunch):
-                truth = np.zeros(seg.category.shape, np.int32)
-                bunch = seg.category == 1
-                for k, i in enumerate(np.unique(seg.instance[bunch])):
-                    m = bunch & (seg.instance == i)
-                    if m.sum() >= MIN_BUNCH_PIXELS:
-                        truth[m] = k + 1
-                out.append((frame.rgb, truth))
-            progress()
-    finally:
-        sim.close()
+    for frame, seg in D.rendered_views(list(seeds), False, progress):
+        truth = np.zeros(seg.category.shape, np.int32)
+        bunch = seg.category == 1
+        for k, i in enumerate(np.unique(seg.instance[bunch])):
+            m = bunch & (seg.instance == i)
+            if m.sum() >= MIN_BUNCH_PIXELS:
+                truth[m] = k + 1
+        out.append((frame.rgb, truth))
     return out
