@@ -4,7 +4,8 @@ Geometry: a random rescale around the scale the detector sees the source at (pho
 longest side at the network's input width; renders: 640 × 480 scaled to it), a random
 ``crop`` × ``crop`` window (padded with ignored pixels when the image is smaller) and a
 horizontal flip; the boxes follow, clipped to the window (a box with less than
-:data:`MIN_VISIBLE` of its area in the window is returned apart, as not to be supervised). Colour: hue, saturation, brightness and contrast jitter, blur and noise;
+:data:`MIN_VISIBLE` of its area in the window is returned apart, as not to be supervised).
+Colour: hue, saturation, brightness and contrast jitter, blur and noise;
 rendered images get stronger jitter (domain randomisation), so that the network does not
 learn the renderer's exact colours.
 """

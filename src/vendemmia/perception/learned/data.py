@@ -256,10 +256,11 @@ def rendered_sample(rgb: NDArray[np.uint8], category: NDArray[np.uint8],
 
 def rendered_views(seeds: list[int], random_bunch: bool, progress=None):
     """``(frame, segmentation)`` pairs of the world's scenes for ``seeds`` (scenario
-    ``SCENARIO_NAMES[seed % len(SCENARIO_NAMES)]``): the head view at the target bunch and a wrist view at a
-    bunch's peduncle (``random_bunch``: a random bunch 0.25–0.45 m away, else the target at
-    the evaluation's distance). Odd seeds are drawn with the vineyard's look and stereo depth
-    (``WorldConfig.vineyard()``), even ones with the default look: both looks in the data."""
+    ``SCENARIO_NAMES[seed % len(SCENARIO_NAMES)]``): the head view at the target bunch and a
+    wrist view at a bunch's peduncle (``random_bunch``: a random bunch 0.25–0.45 m away,
+    else the target at the evaluation's distance). Odd seeds are drawn with the vineyard's
+    look and stereo depth (``WorldConfig.vineyard()``), even ones with the default look: both
+    looks in the data."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")

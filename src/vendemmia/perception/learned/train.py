@@ -7,8 +7,9 @@
 2. Training: random crops (:mod:`~vendemmia.perception.learned.augment`), a photo with
    probability :data:`PHOTO_SHARE`, else a render; loss = BCE + soft Dice on the mask
    head's two maps (ignored pixels left out) + the box head's centre focal loss and GIoU
-   loss (:func:`_box_loss`, on the boxes of all bunches); AdamW with a cosine schedule; the stem and first
-   three blocks of the ImageNet-pretrained encoder frozen. Seeded (NumPy and PyTorch).
+   loss (:func:`_box_loss`, on the boxes of all bunches); AdamW with a cosine schedule;
+   the stem and first three blocks of the ImageNet-pretrained encoder frozen. Seeded (NumPy
+   and PyTorch).
 3. Export to ONNX; the scores' logistic calibration is fitted on held-out photos (the first
    :data:`CALIBRATION_FRACTION` of the training photos in the split's SHA-1 order, never
    trained on; the validation photos are used by nothing here) and the held-out renders,
