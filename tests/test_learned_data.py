@@ -57,6 +57,21 @@ def test_split_is_fixed_by_file_name_hash(tmp_path):
     assert {i.name for i in val} == {i.name for i in val2}
 
 
+def test_three_way_split_is_disjoint_and_fixed(tmp_path):
+    ims = [D.CocoImage(tmp_path / f"img_{i}.jpg", np.zeros((0, 4)), (), False)
+           for i in range(84)]
+    split = D.fixed_split(ims)
+    names = {k: {i.name for i in v} for k, v in split.items()}
+    assert [len(names[k]) for k in ("train", "calibration", "validation")] == [59, 8, 17]
+    assert not (names["train"] & names["calibration"]) and not (names["train"]
+                                                                 & names["validation"])
+    assert not names["calibration"] & names["validation"]
+    again = D.fixed_split(list(reversed(ims)))
+    assert all({i.name for i in again[k]} == names[k] for k in names)
+    # The validation photos are those of the two-way split, unchanged.
+    assert names["validation"] == {i.name for i in D.split_images(ims)[1]}
+
+
 def test_matching_and_ap():
     truth = np.array([[0, 0, 10, 10], [20, 20, 30, 30]], float)
     dets = np.array([[0, 0, 10, 9], [21, 20, 30, 30], [50, 50, 60, 60]], float)

@@ -7,10 +7,10 @@
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
     vendemmia eval perception [--scenes N] [--seed S] [--backend classical|learned]
-                              [--real PATH [--split all|train|validation]
+                              [--real PATH [--split all|train|calibration|validation]
                               [--min-score P]] [--model PATH] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
-                               [--threads N]
+                               [--batch N] [--input-width PX] [--threads N]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
@@ -72,14 +72,14 @@ def make_detector(backend: str, peduncles: bool = True, model: str | None = None
 
 def _eval_perception(args: argparse.Namespace) -> int:
     if args.real:
-        from vendemmia.perception.learned.data import load_coco, split_images
+        from vendemmia.perception.learned.data import fixed_split, load_coco
         from vendemmia.perception.real_evaluation import evaluate_real, format_real
 
         # Photos have no depth: the learned backend reports bunches only.
         detector = make_detector(args.backend, peduncles=False, model=args.model)
         photos = load_coco(args.real)
         if args.split != "all":
-            photos = split_images(photos)[0 if args.split == "train" else 1]
+            photos = fixed_split(photos)[args.split]
         figures = evaluate_real(args.real, detector, backend=args.backend,
                                 min_score=args.min_score, images=photos)
         figures["split"] = args.split
@@ -288,7 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
                             help="evaluate on a COCO folder of real photos instead")
     perception.add_argument("--min-score", type=float, default=0.5,
                             help="with --real: score threshold of precision/recall/F1")
-    perception.add_argument("--split", choices=("all", "train", "validation"), default="all",
+    perception.add_argument("--split", choices=("all", "train", "calibration", "validation"),
+                            default="all",
                             help="with --real: the photos of the fixed split only")
     perception.add_argument("--model", metavar="PATH",
                             help="learned backend: an ONNX model instead of the shipped one")

@@ -13,9 +13,9 @@ supervised in its box by an ellipse: the inner ellipse (:data:`BOX_FOREGROUND` o
 is foreground, the inner :data:`BOX_CORE` is core, the rest of the box is ignored; outside
 every box the pixel is background.
 
-The split of a COCO folder into train and validation images is fixed: the images sorted by
-the SHA-1 of their file name, the first :data:`VALIDATION_FRACTION` are validation
-(:func:`split_images`).
+The split of a COCO folder is fixed: the images sorted by the SHA-1 of their file name, the
+first :data:`VALIDATION_FRACTION` are validation (:func:`split_images`), the next
+:data:`CALIBRATION_FRACTION` of the rest calibration, the others train (:func:`fixed_split`).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ CORE_FRACTION = 0.45
 BOX_FOREGROUND = 0.6
 BOX_CORE = 0.3
 VALIDATION_FRACTION = 0.2
+CALIBRATION_FRACTION = 0.12  # of the photos left after validation: 8 of 67
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,16 @@ def split_images(images: list[CocoImage], fraction: float = VALIDATION_FRACTION
     names = {im.name for im in val}
     return [im for im in images if im.name not in names], [im for im in images
                                                             if im.name in names]
+
+
+def fixed_split(images: list[CocoImage]) -> dict[str, list[CocoImage]]:
+    """The photos' fixed three-way split: ``validation`` (:func:`split_images`), then
+    ``calibration`` (the first :data:`CALIBRATION_FRACTION` of the rest in the same SHA-1
+    order: the scores' calibration is fitted on them, the network never sees them) and
+    ``train`` (the others)."""
+    rest, validation = split_images(images)
+    train, calibration = split_images(rest, CALIBRATION_FRACTION)
+    return {"train": train, "calibration": calibration, "validation": validation}
 
 
 def read_rgb(path: str | Path) -> NDArray[np.uint8]:

@@ -1,19 +1,19 @@
 """Training of the bunch network (``vendemmia train perception``; needs the ``train`` extra).
 
 1. Data: the COCO folder's photos split by image (:func:`~vendemmia.perception.learned.data.
-   split_images`: the fixed SHA-1 split, 20 % validation), and views rendered from the world
-   for the scenes of seeds ``RENDER_SEEDS`` (training) and ``CALIBRATION_SEEDS`` (held out),
-   labelled by its segmentation. The evaluation's scenes (seeds 0–49) are not used.
+   fixed_split`: the fixed SHA-1 split, 17 validation, 8 calibration, 59 train), and views
+   rendered from the world for the scenes of seeds ``RENDER_SEEDS`` (training) and
+   ``CALIBRATION_SEEDS`` (held out), labelled by its segmentation. The evaluation's scenes
+   (seeds 0–49) are not used.
 2. Training: random crops (:mod:`~vendemmia.perception.learned.augment`), a photo with
    probability :data:`PHOTO_SHARE`, else a render; loss = BCE + soft Dice on the mask
    head's two maps (ignored pixels left out) + the box head's centre focal loss and GIoU
    loss (:func:`_box_loss`, on the boxes of all bunches); AdamW with a cosine schedule;
    the stem and first three blocks of the ImageNet-pretrained encoder frozen. Seeded (NumPy
    and PyTorch).
-3. Export to ONNX; the scores' logistic calibration is fitted on held-out photos (the first
-   :data:`CALIBRATION_FRACTION` of the training photos in the split's SHA-1 order, never
-   trained on; the validation photos are used by nothing here) and the held-out renders,
-   with the detector as shipped (ONNX Runtime, the same post-processing).
+3. Export to ONNX; the scores' logistic calibration is fitted on the calibration photos
+   (never trained on; the validation photos are used by nothing here) and the held-out
+   renders, with the detector as shipped (ONNX Runtime, the same post-processing).
 
 Writes into ``out``: ``bunch_net.onnx``, ``bunch_net.json`` (input width, calibration,
 seed, epochs, commit, split, duration), ``bunch_net.pt`` (the PyTorch state dict, to check
@@ -41,7 +41,6 @@ from vendemmia.perception.learned.detector import MEAN, MODEL_NAME, STD, Learned
 RENDER_SEEDS = tuple(range(1000, 1060))
 CALIBRATION_SEEDS = tuple(range(900, 912))
 PHOTO_SHARE = 0.6
-CALIBRATION_FRACTION = 0.12  # of the training photos (by the same SHA-1 order): 8 of 67
 INPUT_WIDTH = 512
 GIOU_WEIGHT = 5.0
 STATE_NAME = "bunch_net.pt"
@@ -247,8 +246,9 @@ def train(cfg: TrainConfig, console=None) -> dict:
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     photos = D.load_coco(cfg.data)
-    train_photos, val_photos = D.split_images(photos)
-    train_photos, calib_photos = D.split_images(train_photos, CALIBRATION_FRACTION)
+    split = D.fixed_split(photos)
+    train_photos, calib_photos, val_photos = (split[k] for k in ("train", "calibration",
+                                                                   "validation"))
     console.print(f"photos: {len(train_photos)} train, {len(calib_photos)} calibration, "
                   f"{len(val_photos)} validation (SHA-1 split of {cfg.data})")
     real = D.coco_samples(train_photos)
