@@ -7,6 +7,7 @@
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
     vendemmia eval perception [--scenes N] [--seed S] [--backend classical|learned]
+                              [--world default|vineyard]
                               [--real PATH [--split all|train|calibration|validation]
                               [--min-score P]] [--model PATH] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
@@ -86,11 +87,14 @@ def _eval_perception(args: argparse.Namespace) -> int:
         print(format_real(figures))
     else:
         from vendemmia.perception.evaluation import evaluate_perception, format_evaluation
+        from vendemmia.world.config import WorldConfig
 
+        world = WorldConfig.vineyard() if args.world == "vineyard" else WorldConfig()
         figures = evaluate_perception(scenes=args.scenes, seed=args.seed,
                                       detector=make_detector(args.backend,
-                                                             model=args.model))
+                                                             model=args.model), world=world)
         figures["backend"] = args.backend
+        figures["world"] = args.world
         print(f"backend: {args.backend}")
         print(format_evaluation(figures))
     _write_json(args.json, figures)
@@ -293,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
                             help="with --real: the photos of the fixed split only")
     perception.add_argument("--model", metavar="PATH",
                             help="learned backend: an ONNX model instead of the shipped one")
+    perception.add_argument("--world", choices=("default", "vineyard"), default="default",
+                            help="simulated scenes: the default frames or the vineyard's look "
+                                 "and stereo depth (WorldConfig.vineyard())")
     perception.add_argument("--json", metavar="PATH")
     perception.set_defaults(handler=_eval_perception)
 
@@ -311,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--out", default="runs/perception-train", metavar="PATH",
                     help="where bunch_net.onnx, bunch_net.json and train_log.csv go")
     tp.add_argument("--seed", type=int, default=0)
-    tp.add_argument("--epochs", type=int, default=70)
+    tp.add_argument("--epochs", type=int, default=90)
     tp.add_argument("--batch", type=int, default=8)
     tp.add_argument("--input-width", type=int, default=512,
                     help="the network input's width (px, a multiple of 32)")

@@ -207,9 +207,11 @@ def _score_frame(fr: _Frame, acc: dict) -> None:
     acc["ms"].append(1000.0 * fr.result.elapsed)
 
 
-def evaluate_perception(scenes: int = 50, seed: int = 0, detector=None) -> dict:
+def evaluate_perception(scenes: int = 50, seed: int = 0, detector=None, world=None) -> dict:
     """Run perception on ``scenes`` generated scenes from ``seed`` (see module docstring),
-    with ``detector`` (default :class:`~vendemmia.perception.pipeline.Perception`'s)."""
+    with ``detector`` (default :class:`~vendemmia.perception.pipeline.Perception`'s), in a
+    world of configuration ``world`` (a ``WorldConfig``; default the world's default, e.g.
+    ``WorldConfig.vineyard()`` for the vineyard's look and stereo depth)."""
     if isinstance(scenes, bool) or not isinstance(scenes, (int, np.integer)) or scenes < 1:
         raise InputError("scenes", f"must be a positive integer, got {scenes!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -226,7 +228,7 @@ def evaluate_perception(scenes: int = 50, seed: int = 0, detector=None) -> dict:
                  "errors_view": {"head": [], "left": [], "right": []}, "ms": [],
                  "hidden": 0, "hidden_no_cut": 0, "hidden_confident_wrong": 0,
                  "wrist_views": 0, "fused_errors": []}
-    sim = simulation.VineyardSim()
+    sim = simulation.VineyardSim(world)
     start = time.perf_counter()
     try:
         for i in range(int(scenes)):

@@ -66,7 +66,7 @@ class TrainConfig:
     data: Path = Path("../shared/data/wgisd-train")
     out: Path = Path("runs/perception-train")
     seed: int = 0
-    epochs: int = 70
+    epochs: int = 90
     batch: int = 8
     crop: int = 256
     input_width: int = INPUT_WIDTH
