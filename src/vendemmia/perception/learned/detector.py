@@ -34,6 +34,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import expit
 
 from vendemmia.camera import RgbdFrame
 from vendemmia.errors import ConfigurationError, InputError
@@ -184,7 +185,7 @@ class LearnedDetector:
         """Bunches from the box head: boxes, their masks (the foreground in the box) and
         calibrated scores; boxes and masks at the image's size."""
         t1 = time.perf_counter()
-        heat = 1.0 / (1.0 + np.exp(-maps[2].astype(np.float32)))
+        heat = expit(maps[2].astype(np.float32))
         boxes, peaks, _ = bh.decode(heat, bh.side_distances(maps[3:7]))
         p_fg = post.probabilities(maps[:2], size)[0]
         labels, feats = post.box_instances(boxes, peaks, p_fg)

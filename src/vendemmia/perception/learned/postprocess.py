@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from scipy.special import expit
 
 MIN_CORE_FRACTION = 4e-5
 MIN_AREA_FRACTION = 4e-4
@@ -99,7 +100,7 @@ def probabilities(logits: NDArray[np.float32], size: tuple[int, int]
     for ch in (0, 1):
         up = cv2.resize(np.ascontiguousarray(logits[ch], dtype=np.float32), (w, h),
                         interpolation=cv2.INTER_LINEAR)
-        out.append((1.0 / (1.0 + np.exp(-up))).astype(np.float32))
+        out.append(expit(up).astype(np.float32))
     return out[0], out[1]
 
 
