@@ -80,6 +80,12 @@ def _crop_boxes(boxes: NDArray[np.float64], scale: float, c0: int, r0: int, cw: 
     return clipped[keep], clipped[(frac > 0) & ~keep]
 
 
+def _mirror(boxes: NDArray[np.float64], width: int) -> NDArray[np.float64]:
+    """Boxes (N, 4) (x0, y0, x1, y1) of an image ``width`` px wide, flipped left-right."""
+    return np.column_stack([width - boxes[:, 2], boxes[:, 1], width - boxes[:, 0],
+                            boxes[:, 3]]).reshape(-1, 4)
+
+
 def augment(sample: Sample, rng: np.random.Generator, crop: int = 256,
             input_width: int = 512) -> Crop:
     """One random crop of ``sample`` (see module docstring) around the scale the detector
@@ -107,10 +113,7 @@ def augment(sample: Sample, rng: np.random.Generator, crop: int = 256,
     if rng.random() < 0.5:
         out_rgb, out_fg, out_core = out_rgb[:, ::-1], out_fg[:, ::-1], out_core[:, ::-1]
         valid = valid[:, ::-1]
-        boxes = np.column_stack([crop - boxes[:, 2], boxes[:, 1], crop - boxes[:, 0],
-                                 boxes[:, 3]]).reshape(-1, 4)
-        ignored = np.column_stack([crop - ignored[:, 2], ignored[:, 1], crop - ignored[:, 0],
-                                   ignored[:, 3]]).reshape(-1, 4)
+        boxes, ignored = _mirror(boxes, crop), _mirror(ignored, crop)
     out_rgb = _jitter(np.ascontiguousarray(out_rgb), rng, sample.source != "real")
     return Crop(out_rgb, np.ascontiguousarray(out_fg), np.ascontiguousarray(out_core),
                 boxes, ignored, np.ascontiguousarray(valid))
