@@ -7,10 +7,11 @@
     vendemmia bench control [--ticks N] [--json PATH]
     vendemmia bench sim [--json PATH]
     vendemmia eval perception [--scenes N] [--seed S] [--backend classical|learned]
-                              [--real PATH [--split all|train|validation]
+                              [--world default|vineyard]
+                              [--real PATH [--split all|train|calibration|validation]
                               [--min-score P]] [--model PATH] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
-                               [--threads N]
+                               [--batch N] [--input-width PX] [--threads N]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
@@ -72,25 +73,28 @@ def make_detector(backend: str, peduncles: bool = True, model: str | None = None
 
 def _eval_perception(args: argparse.Namespace) -> int:
     if args.real:
-        from vendemmia.perception.learned.data import load_coco, split_images
+        from vendemmia.perception.learned.data import fixed_split, load_coco
         from vendemmia.perception.real_evaluation import evaluate_real, format_real
 
         # Photos have no depth: the learned backend reports bunches only.
         detector = make_detector(args.backend, peduncles=False, model=args.model)
         photos = load_coco(args.real)
         if args.split != "all":
-            photos = split_images(photos)[0 if args.split == "train" else 1]
+            photos = fixed_split(photos)[args.split]
         figures = evaluate_real(args.real, detector, backend=args.backend,
                                 min_score=args.min_score, images=photos)
         figures["split"] = args.split
         print(format_real(figures))
     else:
         from vendemmia.perception.evaluation import evaluate_perception, format_evaluation
+        from vendemmia.world.config import WorldConfig
 
+        world = WorldConfig.vineyard() if args.world == "vineyard" else WorldConfig()
         figures = evaluate_perception(scenes=args.scenes, seed=args.seed,
                                       detector=make_detector(args.backend,
-                                                             model=args.model))
+                                                             model=args.model), world=world)
         figures["backend"] = args.backend
+        figures["world"] = args.world
         print(f"backend: {args.backend}")
         print(format_evaluation(figures))
     _write_json(args.json, figures)
@@ -122,7 +126,8 @@ def _train_perception(args: argparse.Namespace) -> int:
         print(f"vendemmia: training needs the 'train' extra (PyTorch): {exc}", file=sys.stderr)
         return 2
     cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
-                      epochs=args.epochs, threads=args.threads, batch=args.batch)
+                      epochs=args.epochs, threads=args.threads, batch=args.batch,
+                      input_width=args.input_width)
     train(cfg)
     return 0
 
@@ -287,10 +292,14 @@ def build_parser() -> argparse.ArgumentParser:
                             help="evaluate on a COCO folder of real photos instead")
     perception.add_argument("--min-score", type=float, default=0.5,
                             help="with --real: score threshold of precision/recall/F1")
-    perception.add_argument("--split", choices=("all", "train", "validation"), default="all",
+    perception.add_argument("--split", choices=("all", "train", "calibration", "validation"),
+                            default="all",
                             help="with --real: the photos of the fixed split only")
     perception.add_argument("--model", metavar="PATH",
                             help="learned backend: an ONNX model instead of the shipped one")
+    perception.add_argument("--world", choices=("default", "vineyard"), default="default",
+                            help="simulated scenes: the default frames or the vineyard's look "
+                                 "and stereo depth (WorldConfig.vineyard())")
     perception.add_argument("--json", metavar="PATH")
     perception.set_defaults(handler=_eval_perception)
 
@@ -309,8 +318,10 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--out", default="runs/perception-train", metavar="PATH",
                     help="where bunch_net.onnx, bunch_net.json and train_log.csv go")
     tp.add_argument("--seed", type=int, default=0)
-    tp.add_argument("--epochs", type=int, default=70)
+    tp.add_argument("--epochs", type=int, default=90)
     tp.add_argument("--batch", type=int, default=8)
+    tp.add_argument("--input-width", type=int, default=512,
+                    help="the network input's width (px, a multiple of 32)")
     tp.add_argument("--threads", type=int, default=None,
                     help="PyTorch threads (default: all cores)")
     tp.set_defaults(handler=_train_perception)
