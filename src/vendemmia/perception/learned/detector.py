@@ -101,8 +101,12 @@ def preprocess(rgb: NDArray[np.uint8], size: tuple[int, int]) -> NDArray[np.floa
     """(H, W, 3) uint8 RGB → (1, 3, h, w) float32 normalised network input."""
     h, w = size
     small = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
-    x = (small.astype(np.float32) / 255.0 - MEAN) / STD
-    return np.ascontiguousarray(x.transpose(2, 0, 1)[None])
+    # (v / 255 − mean) / std per channel, planar: one multiply-add per channel plane.
+    x = np.empty((1, 3, h, w), dtype=np.float32)
+    for c in range(3):
+        np.multiply(small[:, :, c], np.float32(1.0 / (255.0 * STD[c])), out=x[0, c])
+        x[0, c] -= np.float32(MEAN[c] / STD[c])
+    return x
 
 
 class LearnedDetector:
@@ -201,11 +205,15 @@ class LearnedDetector:
             v1 = min(int(np.ceil(y1 * sy)) - 1, height - 1)
             if u1 < u0 or v1 < v0:
                 continue
-            inside = np.zeros_like(mask)
-            inside[v0: v1 + 1, u0: u1 + 1] = mask[v0: v1 + 1, u0: u1 + 1]
-            if not inside.any():
+            # The mask kept inside its box (resizing the labels may spill a pixel over);
+            # ``full_masks`` gives each detection an array of its own, cleared in place.
+            mask[:v0] = False
+            mask[v1 + 1:] = False
+            mask[:, :u0] = False
+            mask[:, u1 + 1:] = False
+            if not mask[v0: v1 + 1, u0: u1 + 1].any():
                 continue
-            out.append(Detection(BUNCH, inside, float(scores[k]), (u0, v0, u1, v1), -1,
+            out.append(Detection(BUNCH, mask, float(scores[k]), (u0, v0, u1, v1), -1,
                                  tuple(float(f) for f in feats[k])))
         self.last_timing = {"network_s": t1 - t0, "instances_s": time.perf_counter() - t1}
         return out
