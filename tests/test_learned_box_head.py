@@ -1,8 +1,9 @@
-"""The box head: its targets, their decoding, the crops' boxes and the instances from boxes."""
+"""The box head: its targets, decoding and loss, the crops' boxes, the instances from boxes."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from vendemmia.perception.learned import box_head as bh
 from vendemmia.perception.learned import postprocess as post
@@ -90,3 +91,27 @@ def test_box_instances_are_disjoint_masks_inside_their_boxes():
     third = labels == 3
     assert third.any() and third[:52].sum() == 0 and feats[2, 2] == 0.0
     assert np.allclose(feats[:2, 2], 1.0) and feats[0, 0] > feats[1, 0] > feats[2, 0]
+
+
+def test_box_loss_is_zero_for_exact_sides_and_lower_for_a_right_heatmap():
+    torch = pytest.importorskip("torch")
+    from vendemmia.perception.learned.train import _box_loss
+
+    heat, sides, weight, heat_mask = (torch.from_numpy(a)[None] for a in
+                                      bh.box_targets(BOXES[:2], (32, 32)))
+    logit_right = torch.logit(heat.clamp(1e-3, 1 - 1e-3))
+    logit_flat = torch.full_like(heat, -2.0)
+    exact = torch.log(sides.clamp(min=1e-3))
+    for logit in (logit_right, logit_flat):
+        out = torch.cat([logit[:, None], exact], dim=1)
+        _, giou = _box_loss(out, heat, sides, weight, heat_mask)
+        assert float(giou) < 1e-5
+    right, _ = _box_loss(torch.cat([logit_right[:, None], exact], dim=1), heat, sides,
+                         weight, heat_mask)
+    flat, _ = _box_loss(torch.cat([logit_flat[:, None], exact], dim=1), heat, sides, weight,
+                        heat_mask)
+    assert float(right) < 0.5 * float(flat)
+    # Sides half as long: a GIoU loss near 1 - 1/4 (the box a quarter of the area).
+    _, half = _box_loss(torch.cat([logit_right[:, None], exact - np.log(2.0)], dim=1), heat,
+                        sides, weight, heat_mask)
+    assert 0.6 < float(half) < 0.8
