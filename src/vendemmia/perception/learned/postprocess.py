@@ -226,23 +226,22 @@ def box_instances(boxes: NDArray[np.float64], peaks: NDArray[np.float64],
     flat = labels.ravel()
     area = np.bincount(flat, minlength=n + 1)[1:].astype(float)
     sum_fg = np.bincount(flat, weights=p_fg.ravel(), minlength=n + 1)[1:]
-    feats = np.zeros((n, len(BOX_FEATURES)))
-    for k, (r0, r1, c0, c1) in enumerate(spans):
-        box_area = max((r1 - r0) * (c1 - c0), 1)
-        if area[k] == 0 and r1 > r0 and c1 > c0:
-            # No foreground in the box (e.g. a bunch behind leaves): its inner ellipse.
-            ell = np.zeros((r1 - r0, c1 - c0), np.uint8)
-            axes = (max(round(0.5 * FALLBACK_ELLIPSE * (c1 - c0)), 1),
-                    max(round(0.5 * FALLBACK_ELLIPSE * (r1 - r0)), 1))
-            cv2.ellipse(ell, ((c1 - c0) // 2, (r1 - r0) // 2), axes, 0.0, 0.0, 360.0, 1, -1)
-            sub = labels[r0:r1, c0:c1]
-            put = (ell > 0) & (sub == 0)
-            sub[put] = k + 1
-            mean_fg = float(p_fg[r0:r1, c0:c1][put].mean()) if put.any() else 0.0
-            fill = 0.0
-        else:
-            mean_fg = sum_fg[k] / max(area[k], 1.0)
-            fill = area[k] / box_area
-        feats[k] = (float(_logit(np.array([peaks[k]]))[0]), float(_logit(np.array([mean_fg]))[0]),
-                    fill, np.log(box_area / (h * w)))
+    mean_fg = sum_fg / np.maximum(area, 1.0)
+    box_area = np.array([max((r1 - r0) * (c1 - c0), 1) for r0, r1, c0, c1 in spans], float)
+    fill = area / box_area
+    for k in np.flatnonzero(area == 0):
+        r0, r1, c0, c1 = spans[k]
+        if r1 <= r0 or c1 <= c0:
+            continue
+        # No foreground in the box (e.g. a bunch behind leaves): its inner ellipse.
+        ell = np.zeros((r1 - r0, c1 - c0), np.uint8)
+        axes = (max(round(0.5 * FALLBACK_ELLIPSE * (c1 - c0)), 1),
+                max(round(0.5 * FALLBACK_ELLIPSE * (r1 - r0)), 1))
+        cv2.ellipse(ell, ((c1 - c0) // 2, (r1 - r0) // 2), axes, 0.0, 0.0, 360.0, 1, -1)
+        sub = labels[r0:r1, c0:c1]
+        put = (ell > 0) & (sub == 0)
+        sub[put] = k + 1
+        mean_fg[k] = float(p_fg[r0:r1, c0:c1][put].mean()) if put.any() else 0.0
+    feats = np.column_stack([_logit(np.asarray(peaks, float)), _logit(mean_fg), fill,
+                             np.log(box_area / (h * w))])
     return labels, feats
