@@ -36,7 +36,7 @@ from vendemmia.perception.learned import box_head as BH  # noqa: N812
 from vendemmia.perception.learned import data as D  # noqa: N812
 from vendemmia.perception.learned import postprocess as post
 from vendemmia.perception.learned.augment import augment
-from vendemmia.perception.learned.detector import MEAN, MODEL_NAME, STD, LearnedDetector
+from vendemmia.perception.learned.detector import MODEL_NAME, LearnedDetector, preprocess
 
 RENDER_SEEDS = tuple(range(1000, 1060))
 CALIBRATION_SEEDS = tuple(range(900, 912))
@@ -147,12 +147,12 @@ def _batch(samples_real, samples_rendered, rng, cfg: TrainConfig):
         pool = samples_real if (rng.random() < PHOTO_SHARE or not samples_rendered) \
             else samples_rendered
         c = augment(pool[int(rng.integers(len(pool)))], rng, cfg.crop, cfg.input_width)
-        imgs.append((c.rgb.astype(np.float32) / 255.0 - MEAN) / STD)
+        imgs.append(preprocess(c.rgb, (cfg.crop, cfg.crop)))  # as at inference
         fgs.append(c.foreground)
         cores.append(c.core)
         valid = c.valid[BH.STRIDE // 2:: BH.STRIDE, BH.STRIDE // 2:: BH.STRIDE]
         boxes.append(BH.box_targets(c.boxes, grid, c.ignored, valid))
-    x = torch.from_numpy(np.stack(imgs).transpose(0, 3, 1, 2).copy())
+    x = torch.from_numpy(np.concatenate(imgs))
     box_t = tuple(torch.from_numpy(np.stack([b[k] for b in boxes])) for k in range(4))
     return x, torch.from_numpy(np.stack(fgs)), torch.from_numpy(np.stack(cores)), box_t
 
