@@ -191,7 +191,7 @@ class LearnedDetector:
         t1 = time.perf_counter()
         heat = expit(maps[2].astype(np.float32))
         boxes, peaks, _ = bh.decode(heat, bh.side_distances(maps[3:7]))
-        p_fg = post.probabilities(maps[:2], size)[0]
+        (p_fg,) = post.probabilities(maps[:1], size)  # the core map is not used here
         labels, feats = post.box_instances(boxes, peaks, p_fg)
         scores = self.calibration(feats) if len(boxes) else np.zeros(0)
         height, width = rgb.shape[:2]

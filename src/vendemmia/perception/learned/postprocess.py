@@ -92,16 +92,13 @@ def fit_platt(features: NDArray[np.float64], labels: NDArray[np.bool_], l2: floa
 
 
 def probabilities(logits: NDArray[np.float32], size: tuple[int, int]
-                  ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """(2, h, w) logits → foreground and core probabilities, each (H, W) for ``size`` =
-    (H, W)."""
+                  ) -> tuple[NDArray[np.float32], ...]:
+    """(C, h, w) logits → one (H, W) probability map per channel for ``size`` = (H, W)
+    (the mask head's (2, h, w): foreground and core)."""
     h, w = size
-    out = []
-    for ch in (0, 1):
-        up = cv2.resize(np.ascontiguousarray(logits[ch], dtype=np.float32), (w, h),
-                        interpolation=cv2.INTER_LINEAR)
-        out.append(expit(up).astype(np.float32))
-    return out[0], out[1]
+    return tuple(expit(cv2.resize(np.ascontiguousarray(ch, dtype=np.float32), (w, h),
+                                  interpolation=cv2.INTER_LINEAR)).astype(np.float32)
+                 for ch in logits)
 
 
 def instances(p_fg: NDArray[np.float32], p_core: NDArray[np.float32]
