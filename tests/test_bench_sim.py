@@ -25,6 +25,10 @@ def test_short_benchmark_gives_consistent_figures():
     loop = harvest_loop_step(seconds=0.1, repeats=1, scenario="visible")
     assert loop["control_loop_step_us"] > 0
     assert loop["control_loop_rtf"] == pytest.approx(0.002 / (loop["control_loop_step_us"] * 1e-6))
+    # The world's step and the controller's tick are timed within the same ticks: each
+    # costs something, and together less than the whole tick.
+    world, controller = loop["control_loop_world_us"], loop["control_loop_controller_us"]
+    assert world > 0 and controller > 0 and loop["control_loop_rest_us"] > 0
 
 
 def _left_tool_path(push: bool) -> np.ndarray:

@@ -105,21 +105,22 @@ def rotation_exp(rotation_vector: FloatArray) -> FloatArray:
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
-def quat_to_matrix(quaternion: ArrayLike) -> FloatArray:
-    """Rotation matrix of a quaternion (w, x, y, z), normalised first.
-
-    (In plain floats: the trajectory's samples call it 500 times a second, and arithmetic on
-    NumPy scalars costs about four times as much.)
-    """
-    w, x, y, z = np.asarray(quaternion, dtype=float).tolist()
+def quat_to_matrix_entries(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
+    """The nine entries, row-major, of the rotation matrix of the quaternion (w, x, y, z),
+    normalised first; plain floats (arithmetic on NumPy scalars costs about four times as
+    much, and the trajectory's samples need it 500 times a second)."""
     s = 2.0 / (w * w + x * x + y * y + z * z)
-    return np.array(
-        [
-            [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-            [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
-            [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
-        ]
+    return (
+        1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),
+        s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x),
+        s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y),
     )
+
+
+def quat_to_matrix(quaternion: ArrayLike) -> FloatArray:
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first."""
+    w, x, y, z = np.asarray(quaternion, dtype=float).tolist()
+    return np.array(quat_to_matrix_entries(w, x, y, z)).reshape(3, 3)
 
 
 def matrix_to_quat(rotation: FloatArray) -> FloatArray:

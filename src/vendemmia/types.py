@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vendemmia.geometry import quat_to_matrix
+from vendemmia.geometry import quat_to_matrix, quat_to_matrix_entries
 from vendemmia.validation import FloatArray, as_bounded_vector, as_quaternion
 
 
@@ -103,26 +104,24 @@ class EndEffectorTarget:
         return self.packed[_ACCELERATION]
 
     @classmethod
-    def from_numbers(cls, numbers: FloatArray) -> EndEffectorTarget:
+    def from_numbers(cls, numbers: FloatArray | tuple[float, ...]) -> EndEffectorTarget:
         """A target from one float64 vector of 19 numbers ``[p_d (3), o_d (4, unit), ṗ_d (3),
         ω_d (3), p̈_d (3), α_d (3)]`` that its maker has already checked (finite, a unit
         quaternion): the trajectory generator, which validates its inputs once per segment
         and samples 500 times a second. It skips the per-field checks, which cost more than a
         control tick; user input goes through the constructor."""
         v = np.array(numbers, dtype=np.float64)
-        v[3:7] /= np.linalg.norm(v[3:7])  # (rounding in the maker's rotation arithmetic)
+        quaternion = v[3:7]
+        quaternion /= math.sqrt(quaternion.dot(quaternion))  # (rounding in the maker's arithmetic)
         v.flags.writeable = False
-        packed = np.empty(TARGET_SIZE)
-        packed[_POSITION] = v[0:3]
-        packed[_ROTATION] = quat_to_matrix(v[3:7]).ravel()
-        packed[PACKED_TWIST:] = v[7:19]  # twist and acceleration, in the packed layout's order
+        values = v.tolist()
+        packed = np.array((*values[0:3], *quat_to_matrix_entries(*values[3:7]), *values[7:19]))
         packed.flags.writeable = False
         target = object.__new__(cls)
-        fields = {"position": v[0:3], "orientation": v[3:7], "linear_velocity": v[7:10],
-                  "angular_velocity": v[10:13], "linear_acceleration": v[13:16],
-                  "angular_acceleration": v[16:19], "_packed": packed}
-        for name, value in fields.items():
-            object.__setattr__(target, name, value)
+        target.__dict__.update(  # (frozen: the fields are set once, here)
+            position=v[0:3], orientation=quaternion, linear_velocity=v[7:10],
+            angular_velocity=v[10:13], linear_acceleration=v[13:16],
+            angular_acceleration=v[16:19], _packed=packed)
         return target
 
     @classmethod

@@ -147,6 +147,7 @@ class Harvest:
         limits = self.controller.kinematics.limits  # (positions, velocities)
         self._bounds = (np.array([limits.position_lower, limits.velocity_lower]) - LIMIT_SLACK,
                         np.array([limits.position_upper, limits.velocity_upper]) + LIMIT_SLACK)
+        self._joints = np.empty_like(self._bounds[0])  # this tick's (q, q̇), checked on them
         self.steps = Steps(self)
 
     # ------------------------------------------------------------------ the loop
@@ -235,9 +236,10 @@ class Harvest:
             jump = np.linalg.norm(out.tcp_twists[rows, :3] - self.last_twists[rows, :3], axis=1)
             self.max_switch_jump = max(self.max_switch_jump, float(np.max(jump)))
         self.last_twists = out.tcp_twists
+        joints = self._joints
+        joints[0], joints[1] = self.state.q, out.qdot
         lower, upper = self._bounds
-        if (lower[0] > self.state.q).any() or (self.state.q > upper[0]).any() \
-                or (lower[1] > out.qdot).any() or (out.qdot > upper[1]).any():
+        if not (lower <= joints).all() or not (joints <= upper).all():
             self.joint_limit_violations += 1
 
     def run(self, every: Callable[[], None] | None = None, period: int = 250) -> None:

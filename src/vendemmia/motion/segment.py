@@ -215,11 +215,10 @@ class Segment:
             omega, alpha = angular_velocity_acceleration(r, r_rate, r_acceleration)
         else:  # r, ṙ and r̈ along one axis: ω = ṙ and α = r̈ exactly
             omega, alpha = r_rate, r_acceleration
-        numbers = np.array((
+        return EndEffectorTarget.from_numbers((  # (checked once, in the constructor)
             *position, *rotate_quaternion(r, self._q0), *_combine(linear, rates, 0), *omega,
             *_combine(linear, accelerations, 0), *alpha,
         ))
-        return EndEffectorTarget.from_numbers(numbers)  # (checked once, in the constructor)
 
     def replan(
         self,
