@@ -139,6 +139,8 @@ def test_bad_inputs_name_the_field(detector, tmp_path):
         (lambda: TrainConfig(threads=0), "threads"),
         (lambda: TrainConfig(crop=100), "crop"),
         (lambda: make_detector("mask-rcnn"), "backend"),
+        (lambda: make_detector("learned", threads=0), "threads"),
+        (lambda: make_detector("learned", threads=1.5), "threads"),
     ]
     for call, field in cases:
         with pytest.raises(InputError) as err:

@@ -9,7 +9,7 @@
     vendemmia eval perception [--scenes N] [--seed S] [--backend classical|learned]
                               [--world default|vineyard]
                               [--real PATH [--split all|train|calibration|validation]
-                              [--min-score P]] [--model PATH] [--json PATH]
+                              [--min-score P]] [--model PATH] [--threads N] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
                                [--batch N] [--input-width PX] [--threads N]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
@@ -55,9 +55,10 @@ def _bench_sim(args: argparse.Namespace) -> int:
 BACKENDS = ("classical", "learned")
 
 
-def make_detector(backend: str, peduncles: bool = True, model: str | None = None):
+def make_detector(backend: str, peduncles: bool = True, model: str | None = None,
+                  threads: int = 1):
     """The detector of a backend name (``classical`` or ``learned``; ``model``: an ONNX file
-    instead of the shipped one)."""
+    instead of the shipped one; ``threads``: the learned network's intra-op threads)."""
     from vendemmia.errors import InputError
 
     if backend == "classical":
@@ -67,7 +68,7 @@ def make_detector(backend: str, peduncles: bool = True, model: str | None = None
     if backend == "learned":
         from vendemmia.perception.learned import LearnedDetector
 
-        return LearnedDetector(model, threads=1, peduncles=peduncles)
+        return LearnedDetector(model, threads=threads, peduncles=peduncles)
     raise InputError("backend", f"expected one of {BACKENDS}, got {backend!r}")
 
 
@@ -77,7 +78,8 @@ def _eval_perception(args: argparse.Namespace) -> int:
         from vendemmia.perception.real_evaluation import evaluate_real, format_real
 
         # Photos have no depth: the learned backend reports bunches only.
-        detector = make_detector(args.backend, peduncles=False, model=args.model)
+        detector = make_detector(args.backend, peduncles=False, model=args.model,
+                                 threads=args.threads)
         photos = load_coco(args.real)
         if args.split != "all":
             photos = fixed_split(photos)[args.split]
@@ -91,8 +93,9 @@ def _eval_perception(args: argparse.Namespace) -> int:
 
         world = WorldConfig.vineyard() if args.world == "vineyard" else WorldConfig()
         figures = evaluate_perception(scenes=args.scenes, seed=args.seed,
-                                      detector=make_detector(args.backend,
-                                                             model=args.model), world=world)
+                                      detector=make_detector(args.backend, model=args.model,
+                                                             threads=args.threads),
+                                      world=world)
         figures["backend"] = args.backend
         figures["world"] = args.world
         print(f"backend: {args.backend}")
@@ -297,6 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
                             help="with --real: the photos of the fixed split only")
     perception.add_argument("--model", metavar="PATH",
                             help="learned backend: an ONNX model instead of the shipped one")
+    perception.add_argument("--threads", type=int, default=1,
+                            help="learned backend: ONNX Runtime's intra-op threads (default 1)")
     perception.add_argument("--world", choices=("default", "vineyard"), default="default",
                             help="simulated scenes: the default frames or the vineyard's look "
                                  "and stereo depth (WorldConfig.vineyard())")

@@ -75,9 +75,12 @@ def onnx_forward(model_path: str | Path, threads: int | None = None) -> Forward:
     path = Path(model_path)
     if not path.is_file():
         raise ConfigurationError(f"model file {path} not found")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                or threads < 1):
+        raise InputError("threads", f"must be a whole number >= 1, got {threads!r}")
     options = ort.SessionOptions()
     if threads is not None:
-        options.intra_op_num_threads = int(threads)
+        options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
     options.log_severity_level = 3
     session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
