@@ -39,6 +39,11 @@ def test_learned_finds_the_annotated_bunches_on_validation_photos(detector):
     f = evaluate_real(REAL, detector, backend="learned", images=photos)
     assert f["images"] == N_PHOTOS and f["true_bunches"] > 20
     assert f["bunch_f1"] >= MIN_F1, f
+    # F1 at every threshold: the same as an evaluation at that threshold, and the best no
+    # worse than the one at 0.5.
+    assert f["f1_by_min_score"]["0.50"] == pytest.approx(f["bunch_f1"])
+    best = evaluate_real(REAL, detector, images=photos, min_score=f["best_min_score"])
+    assert best["bunch_f1"] == pytest.approx(f["best_f1"]) and f["best_f1"] >= f["bunch_f1"]
 
 
 def test_classical_backend_fails_the_same_check():

@@ -12,6 +12,10 @@ Scoring (bunches only; real photos have no peduncle labels):
 - precision, recall and F1 count the detections with score ≥ ``min_score`` (0.5 by default:
   with calibrated scores, a detection is then more likely right than wrong); the same at the
   pipeline's 0.9 is reported beside;
+- F1 at each score threshold 0.05, 0.10, …, 0.95 too, and the threshold of the best: on
+  held-out photos (``--split calibration``), the operating point to use on others
+  (``--min-score``); with calibrated probabilities the F1-best threshold lies near half the
+  best F1, below 0.5;
 - AP50: the area under the interpolated precision-recall curve (101 recall points) over all
   detections sorted by score, at IoU 0.5;
 - the false-confident rate: detections with score ≥ 0.9 that match no true bunch, over the
@@ -38,6 +42,8 @@ PHOTO_DEPTH = 1.0
 FOCAL_FRACTION = 0.9
 CONFIDENT = 0.9
 TIMED_FRAMES = 10
+#: The score thresholds at which F1 is also given (``f1_by_min_score``, ``best_min_score``).
+SCORE_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 20))
 
 
 def photo_frame(rgb: NDArray[np.uint8], name: str = "photo") -> RgbdFrame:
@@ -118,6 +124,18 @@ def _prf(tp: int, n_det: int, n_true: int) -> tuple[float | None, float | None, 
     return p, r, f
 
 
+def _right_at(matches: list[tuple[NDArray[np.float64], NDArray[np.float64]]], min_score: float
+              ) -> tuple[int, int]:
+    """Over photos of (scores, detection × truth box IoU): the detections with score ≥
+    ``min_score`` that match a true bunch, and all of them."""
+    right = count = 0
+    for scores, iou in matches:
+        keep = scores >= min_score
+        right += int(greedy_match(iou[keep], scores[keep]).sum())
+        count += int(keep.sum())
+    return right, count
+
+
 def evaluate_real(folder: str | Path, detector, backend: str = "", min_score: float = 0.5,
                   images: list | None = None) -> dict:
     """Figures of ``detector`` on the COCO folder (see module docstring); ``images``: a
@@ -129,7 +147,7 @@ def evaluate_real(folder: str | Path, detector, backend: str = "", min_score: fl
         raise InputError("real", f"no images in {folder}")
     all_scores, all_hits = [], []
     n_true = 0
-    counts = {"tp": 0, "det": 0, "tp9": 0, "det9": 0, "fc": 0}
+    matches: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []  # per photo
     mask_counts = {"tp": 0, "det": 0, "true": 0, "images": 0}
     ms = []
     for im in photos:
@@ -143,15 +161,9 @@ def evaluate_real(folder: str | Path, detector, backend: str = "", min_score: fl
                          dtype=float).reshape(-1, 4)
         iou = box_iou(boxes, im.boxes)
         n_true += len(im.boxes)
-        hits = greedy_match(iou, scores)
         all_scores.append(scores)
-        all_hits.append(hits)
-        for key, thr in (("", min_score), ("9", CONFIDENT)):
-            keep = scores >= thr
-            counts["det" + key] += int(keep.sum())
-            counts["tp" + key] += int(greedy_match(iou[keep], scores[keep]).sum())
-        conf = scores >= CONFIDENT
-        counts["fc"] += int((~greedy_match(iou[conf], scores[conf])).sum())
+        all_hits.append(greedy_match(iou, scores))
+        matches.append((scores, iou))
         if im.has_masks and len(im.boxes) and all(len(p) for p in im.polygons):
             truths = instance_masks(im, rgb.shape[:2])
             keep = scores >= min_score
@@ -170,8 +182,13 @@ def evaluate_real(folder: str | Path, detector, backend: str = "", min_score: fl
         timed.append(1000.0 * (time.perf_counter() - t0))
     scores = np.concatenate(all_scores) if all_scores else np.zeros(0)
     hits = np.concatenate(all_hits) if all_hits else np.zeros(0, bool)
-    p, r, f = _prf(counts["tp"], counts["det"], n_true)
-    p9, r9, f9 = _prf(counts["tp9"], counts["det9"], n_true)
+    tp, n_det = _right_at(matches, float(min_score))
+    tp9, n_det9 = _right_at(matches, CONFIDENT)
+    p, r, f = _prf(tp, n_det, n_true)
+    p9, r9, f9 = _prf(tp9, n_det9, n_true)
+    f1_by_score = {thr: _prf(*_right_at(matches, thr), n_true)[2] or 0.0
+                   for thr in SCORE_THRESHOLDS}
+    best = max(f1_by_score, key=lambda thr: (f1_by_score[thr], -thr))
     mp, mr, mf = _prf(mask_counts["tp"], mask_counts["det"], mask_counts["true"])
     return {
         "backend": backend,
@@ -180,12 +197,14 @@ def evaluate_real(folder: str | Path, detector, backend: str = "", min_score: fl
         "true_bunches": n_true,
         "min_score": float(min_score),
         "bunch_precision": p, "bunch_recall": r, "bunch_f1": f,
-        "bunch_tp": counts["tp"], "detections": counts["det"],
+        "bunch_tp": tp, "detections": n_det,
         "bunch_precision_at_0.9": p9, "bunch_recall_at_0.9": r9, "bunch_f1_at_0.9": f9,
         "ap50": average_precision(scores, hits, n_true),
-        "confident_detections": counts["det9"],
-        "false_confident": counts["fc"],
-        "false_confident_rate": counts["fc"] / counts["det9"] if counts["det9"] else 0.0,
+        "f1_by_min_score": {f"{thr:.2f}": value for thr, value in f1_by_score.items()},
+        "best_min_score": best, "best_f1": f1_by_score[best],
+        "confident_detections": n_det9,
+        "false_confident": n_det9 - tp9,
+        "false_confident_rate": (n_det9 - tp9) / n_det9 if n_det9 else 0.0,
         "mask_images": mask_counts["images"],
         "mask_precision": mp, "mask_recall": mr, "mask_f1": mf,
         "ms_per_image": float(np.mean(ms)),
@@ -206,7 +225,8 @@ def format_real(f: dict) -> str:
         f"{fmt(f['bunch_f1'])}  ({f['bunch_tp']} of {f['detections']} detections right)",
         f"  at score >= 0.9: precision {fmt(f['bunch_precision_at_0.9'])}  recall "
         f"{fmt(f['bunch_recall_at_0.9'])}  F1 {fmt(f['bunch_f1_at_0.9'])}",
-        f"  AP50 {fmt(f['ap50'])}",
+        f"  AP50 {fmt(f['ap50'])};  the best F1 on these photos, {fmt(f['best_f1'])}, at "
+        f"score >= {f['best_min_score']:g}",
         f"  false-confident rate (score >= 0.9, no match): {fmt(f['false_confident_rate'])} "
         f"({f['false_confident']} of {f['confident_detections']})",
         f"  masks (mask IoU 0.5, {f['mask_images']} images): precision "
