@@ -335,8 +335,8 @@ def _perturb(
     correlated field's Gaussians on a grid of ``cell`` pixels, read from the tables from the
     given offsets. ``specular`` is (H, W) or (1, 1) (none)."""
     h, w = z.shape
-    size_u = uniform.shape[0]
-    size_g = normal.shape[0]
+    wrap_u = uniform.shape[0] - 1  # the tables' lengths are powers of two: i & wrap = i % len
+    wrap_g = normal.shape[0] - 1
     gw = w // cell + 2  # grid nodes per row of the correlated field
     has_specular = specular.shape[0] == h and specular.shape[1] == w
     drop_edge = np.float32(edge_drop)
@@ -366,8 +366,8 @@ def _perturb(
         n0 = start_c + r0 * gw
         n1 = n0 + gw
         for j in range(w):
-            u = uniform[(a0 + j) % size_u]
-            ub = u if block_px == 1 else uniform[(block + j // block_px) % size_u]
+            u = uniform[(a0 + j) & wrap_u]
+            ub = u if block_px == 1 else uniform[(block + j // block_px) & wrap_u]
             value = z[i, j]
             on_edge = edge[i, j]
             on_thin = thin[i, j]
@@ -383,11 +383,12 @@ def _perturb(
             c0 = int(gx)
             fx = gx - c0
             wx0 = 1.0 - fx
-            field = (wy0 * (wx0 * normal[(n0 + c0) % size_g] + fx * normal[(n0 + c0 + 1) % size_g])
-                     + fy * (wx0 * normal[(n1 + c0) % size_g]
-                             + fx * normal[(n1 + c0 + 1) % size_g]))
+            field = (wy0 * (wx0 * normal[(n0 + c0) & wrap_g]
+                            + fx * normal[(n0 + c0 + 1) & wrap_g])
+                     + fy * (wx0 * normal[(n1 + c0) & wrap_g]
+                             + fx * normal[(n1 + c0 + 1) & wrap_g]))
             field /= np.sqrt(norm_y * (wx0 * wx0 + fx * fx))
-            noise = share_c * field + share_i * normal[(b0 + j) % size_g]
+            noise = share_c * field + share_i * normal[(b0 + j) & wrap_g]
             value += np.float32(noise) * value * value * gain
             rounded = np.float32(np.rint(value * inverse_unit)) * unit
             value = rounded if quantise else value
@@ -444,7 +445,7 @@ class _Workspace:
         return ws
 
 
-_TABLE_SIZE = 1 << 22
+_TABLE_SIZE = 1 << 22  # a power of two (the compiled passes wrap indices with a mask)
 _TABLES: dict[str, NDArray[np.float32]] = {}
 
 
