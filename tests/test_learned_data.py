@@ -83,6 +83,43 @@ def test_matching_and_ap():
     assert average_precision(np.array([0.9, 0.8]), np.array([True, True]), 2) == 1.0
 
 
+class _TruthAndDecoys:
+    """A detector that returns each photo's true boxes scored 0.8 and, beside them, as many
+    boxes that match nothing scored 0.3: F1 is known at every threshold."""
+
+    def __init__(self, photos):
+        self.boxes = {im.name: im.boxes for im in photos}
+
+    def detect(self, frame):
+        from vendemmia.perception.types import BUNCH, Detection
+
+        h, w = frame.rgb.shape[:2]
+        out = []
+        for x0, y0, x1, y1 in self.boxes[frame.name]:
+            for score, (u0, v0, u1, v1) in ((0.8, (x0, y0, x1 - 1, y1 - 1)),
+                                            (0.3, (w - 3, h - 3, w - 1, h - 1))):
+                mask = np.zeros((h, w), bool)
+                mask[int(v0): int(v1) + 1, int(u0): int(u1) + 1] = True
+                out.append(Detection(BUNCH, mask, score, (int(u0), int(v0), int(u1), int(v1))))
+        return out
+
+
+def test_f1_at_every_threshold_and_the_best(tmp_path):
+    if not (REAL / "annotations.json").is_file():
+        pytest.skip(f"the real photos are not at {REAL}")
+    from vendemmia.perception.real_evaluation import evaluate_real
+
+    photos = D.load_coco(REAL)[:2]
+    f = evaluate_real(REAL, _TruthAndDecoys(photos), images=photos)
+    # Up to 0.30 every true box is found among twice as many detections: P 0.5, R 1, F1 2/3;
+    # from 0.35 to 0.80 only the true ones: F1 1; above 0.80 none.
+    for key, value in f["f1_by_min_score"].items():
+        expected = 2 / 3 if float(key) <= 0.3 else 1.0 if float(key) <= 0.8 else 0.0
+        assert value == pytest.approx(expected), key
+    assert f["best_min_score"] == 0.35 and f["best_f1"] == pytest.approx(1.0)
+    assert f["bunch_f1"] == pytest.approx(1.0)  # at the default 0.5
+
+
 def test_eval_real_command_writes_the_keys(tmp_path):
     if not (REAL / "annotations.json").is_file():
         pytest.skip(f"the real photos are not at {REAL}")
