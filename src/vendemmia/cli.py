@@ -128,9 +128,10 @@ def _train_perception(args: argparse.Namespace) -> int:
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
         print(f"vendemmia: training needs the 'train' extra (PyTorch): {exc}", file=sys.stderr)
         return 2
+    epochs = {} if args.epochs is None else {"epochs": args.epochs}
     cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
-                      epochs=args.epochs, threads=args.threads, batch=args.batch,
-                      input_width=args.input_width)
+                      threads=args.threads, batch=args.batch, input_width=args.input_width,
+                      **epochs)
     train(cfg)
     return 0
 
@@ -323,7 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--out", default="runs/perception-train", metavar="PATH",
                     help="where bunch_net.onnx, bunch_net.json and train_log.csv go")
     tp.add_argument("--seed", type=int, default=0)
-    tp.add_argument("--epochs", type=int, default=90)
+    tp.add_argument("--epochs", type=int, default=None,
+                    help="passes over the training images (default: the shipped model's, 130)")
     tp.add_argument("--batch", type=int, default=8)
     tp.add_argument("--input-width", type=int, default=512,
                     help="the network input's width (px, a multiple of 32)")
