@@ -72,15 +72,13 @@ def test_a_bunch_hidden_by_a_paste_leaves_the_supervised_boxes():
     hidden = 0
     for seed in range(40):
         crop = augment(photo, np.random.default_rng(seed), 256, 256, [_red_bunch(60)])
-        original = crop.foreground.copy()
-        for box in crop.boxes:
-            x0, y0, x1, y1 = (int(round(v)) for v in box)
-            assert (original[y0:y1, x0:x1] == 1).any()
+        for x0, y0, x1, y1 in crop.boxes.round().astype(int):
+            assert (crop.foreground[y0:y1, x0:x1] == 1).any()
         small = [b for b in np.vstack([crop.boxes, crop.ignored])
                  if (b[2] - b[0]) * (b[3] - b[1]) < 200]
         if small and any(np.allclose(b, small[0]) for b in crop.ignored):
             hidden += 1
-            x0, y0, x1, y1 = (int(round(v)) for v in small[0])
+            x0, y0, x1, y1 = small[0].round().astype(int)
             assert (crop.foreground[y0:y1, x0:x1] == 1).mean() > 0.6
     assert hidden >= 1
 
