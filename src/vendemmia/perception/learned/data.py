@@ -251,37 +251,6 @@ def coco_samples(images: list[CocoImage], long_side: int = 768) -> list[Sample]:
     return out
 
 
-@dataclass(frozen=True)
-class Cutout:
-    """One annotated bunch cut out of a photo sample, for pasting into other crops: its
-    (h, w, 3) uint8 RGB patch and (h, w) bool mask (the bunch's pixels), at the scale of
-    :func:`coco_samples`."""
-
-    rgb: NDArray[np.uint8]
-    mask: NDArray[np.bool_]
-
-
-def bunch_cutouts(images: list[CocoImage], long_side: int = 768, min_pixels: int = 400
-                  ) -> list[Cutout]:
-    """The masked bunches of ``images`` (photos resized as :func:`coco_samples` does) with at
-    least ``min_pixels`` pixels, each cut to its mask's bounds."""
-    out = []
-    for im in images:
-        if not any(im.polygons):
-            continue
-        rgb = read_rgb(im.path)
-        scale = long_side / max(rgb.shape[:2])
-        rgb = cv2.resize(rgb, (round(rgb.shape[1] * scale), round(rgb.shape[0] * scale)),
-                         interpolation=cv2.INTER_AREA)
-        for mask in instance_masks(im, rgb.shape[:2], scale):
-            if mask is None or int(mask.sum()) < min_pixels:
-                continue
-            x0, y0, x1, y1 = (int(v) for v in mask_boxes([mask])[0])
-            out.append(Cutout(np.ascontiguousarray(rgb[y0:y1, x0:x1]),
-                              np.ascontiguousarray(mask[y0:y1, x0:x1])))
-    return out
-
-
 def rendered_sample(rgb: NDArray[np.uint8], category: NDArray[np.uint8],
                     instance: NDArray[np.int32], bunch_class: int = 1) -> Sample:
     """A rendered view with the world's segmentation as labels (bunch pixels by index)."""

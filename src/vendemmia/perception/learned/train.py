@@ -136,7 +136,7 @@ def _loss(logits, fg, core):
     return total, (float(total.detach()), parts[0], parts[1], float(dice.detach()))
 
 
-def _batch(samples_real, samples_rendered, cutouts, rng, cfg: TrainConfig):
+def _batch(samples_real, samples_rendered, rng, cfg: TrainConfig):
     """Images (B, 3, crop, crop), the mask targets (B, crop, crop) and the box targets
     (:func:`~vendemmia.perception.learned.box_head.box_targets`, stacked) of one step."""
     import torch
@@ -146,8 +146,7 @@ def _batch(samples_real, samples_rendered, cutouts, rng, cfg: TrainConfig):
     for _ in range(cfg.batch):
         pool = samples_real if (rng.random() < PHOTO_SHARE or not samples_rendered) \
             else samples_rendered
-        c = augment(pool[int(rng.integers(len(pool)))], rng, cfg.crop, cfg.input_width,
-                    cutouts)
+        c = augment(pool[int(rng.integers(len(pool)))], rng, cfg.crop, cfg.input_width)
         imgs.append(preprocess(c.rgb, (cfg.crop, cfg.crop)))  # as at inference
         fgs.append(c.foreground)
         cores.append(c.core)
@@ -253,8 +252,6 @@ def train(cfg: TrainConfig, console=None) -> dict:
     console.print(f"photos: {len(train_photos)} train, {len(calib_photos)} calibration, "
                   f"{len(val_photos)} validation (SHA-1 split of {cfg.data})")
     real = D.coco_samples(train_photos)
-    cutouts = D.bunch_cutouts(train_photos)
-    console.print(f"{len(cutouts)} masked bunches of the train photos to paste")
     progress_cols = (TextColumn("{task.description}"), BarColumn(),
                      TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
                      TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
@@ -287,7 +284,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
                            * 0.5 * (1.0 + np.cos(np.pi * frac)))
             for g in opt.param_groups:
                 g["lr"] = lr
-            x, fg, core, box_t = _batch(real, rendered, cutouts, rng, cfg)
+            x, fg, core, box_t = _batch(real, rendered, rng, cfg)
             out = net(x)
             loss, parts = _loss(out[:, :2], fg, core)
             focal, giou = _box_loss(out[:, 2:], *box_t)
