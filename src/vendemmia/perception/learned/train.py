@@ -71,7 +71,7 @@ class TrainConfig:
     crop: int = 256
     input_width: int = INPUT_WIDTH
     lr: float = 2e-3
-    weight_decay: float = 5e-2
+    weight_decay: float = 1e-4
     threads: int | None = None
     render_seeds: tuple[int, ...] = RENDER_SEEDS
     calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS
