@@ -104,7 +104,7 @@ class _TruthAndDecoys:
         return out
 
 
-def test_f1_at_every_threshold_and_the_best(tmp_path):
+def test_f1_at_every_threshold_and_the_best():
     if not (REAL / "annotations.json").is_file():
         pytest.skip(f"the real photos are not at {REAL}")
     from vendemmia.perception.real_evaluation import evaluate_real
