@@ -79,3 +79,50 @@ def test_model_validation() -> None:
         DepthNoiseModel().apply(nan, np.random.default_rng(0))
     with pytest.raises(InputError, match="NaN"):
         DepthNoiseModel().masks(nan)
+
+
+def _reference_masks(model: DepthNoiseModel, depth: np.ndarray, fx: float | None):
+    """The masks of the module docstring's steps 1–3, written with whole-image NumPy
+    operations: an independent reading of the model to check the compiled pass against."""
+    z = depth.astype(np.float32)
+    lo, hi = np.float32(model.min_range), np.float32(model.max_range)
+    valid = (z >= lo) & (z <= hi)
+    k = model.image_thin_width(fx)
+    pad = max(1, k)
+    zf = np.pad(np.where(valid, z, np.float32(2 * model.max_range)), pad, mode="edge")
+    h, w = z.shape
+
+    def shifted(di: int, dj: int) -> np.ndarray:
+        return zf[pad + di:pad + di + h, pad + dj:pad + dj + w]
+
+    centre = shifted(0, 0)
+    around = np.stack([shifted(-1, 0), shifted(1, 0), shifted(0, -1), shifted(0, 1), centre])
+    largest, smallest = around.max(axis=0), around.min(axis=0)
+    stride = max(1, k // 6)
+    steps = sorted({min(d, k) for d in range(stride, k + stride, stride)})
+    west, east, north, south = (np.max([centre, *(shifted(a * d, b * d) for d in steps)],
+                                       axis=0)
+                                for a, b in ((0, -1), (0, 1), (-1, 0), (1, 0)))
+    jump = np.float32(model.edge_jump)
+    above = centre * np.float32(1 + model.edge_jump_rel) + jump
+    near_side = largest > above
+    edge = valid & (near_side | (smallest < centre * np.float32(1 - model.edge_jump_rel) - jump))
+    other = np.minimum(np.where(near_side, largest, smallest), hi)
+    back = np.maximum(np.minimum(west, east), np.minimum(north, south))
+    thin = valid & (k > 0) & (back > above)
+    return valid, edge, thin, other
+
+
+@pytest.mark.parametrize("model", [DepthNoiseModel(), DepthNoiseModel.stereo(),
+                                   DepthNoiseModel(thin_width_px=0)])
+def test_masks_equal_a_numpy_reading_of_the_model(model: DepthNoiseModel) -> None:
+    sim = VineyardSim(scenario="occluded", seed=2)
+    frame = sim.render("head_camera", 320, 240, noise=False)
+    synthetic = np.random.default_rng(7).uniform(0.1, 3.4, (37, 53)).astype(np.float32)
+    synthetic[::5, ::3] = 0.0
+    for depth, fx in ((frame.depth, frame.intrinsics.fx), (synthetic, 300.0)):
+        got = model.masks(depth, fx=fx)
+        expected = _reference_masks(model, depth, fx)
+        for name, a, b in zip(("valid", "edge", "thin", "other"), got, expected, strict=True):
+            assert np.array_equal(a, b), name
+        assert got[1].any() and (model.thin_width_px == 0 or got[2].any())

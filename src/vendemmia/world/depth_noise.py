@@ -1,6 +1,6 @@
 """A D435-like depth noise model, applied to clean metric z-depth.
 
-One module (≈ 470 lines) on purpose: the model's parameters and the compiled kernels that
+One module (≈ 570 lines) on purpose: the model's parameters and the compiled kernels that
 apply them (classification of the pixels, perturbation, highlights) are read together, each
 kernel being the model's formula written out step by step.
 
@@ -261,11 +261,13 @@ def _classify(
     bad = 0
     for i in nb.prange(h):
         padded = zf[i + pad]
+        z_row = z[i]
+        valid_row = valid[i]
         for j in range(w):
-            value = z[i, j]
+            value = z_row[j]
             bad += not np.isfinite(value)
             inside = (value >= lo_r) & (value <= hi_r)
-            valid[i, j] = inside
+            valid_row[j] = inside
             padded[j + pad] = value if inside else far
         for j in range(pad):
             padded[j] = padded[pad]
@@ -284,17 +286,17 @@ def _classify(
         down = zf[r + 1, pad:pad + w]
         left = zf[r, pad - 1:pad - 1 + w]
         right = zf[r, pad + 1:pad + 1 + w]
-        # Largest and smallest of the pixel and its 4-neighbours; the farthest within k
-        # pixels west, east, north and south (d outermost: the inner loops vectorise).
-        largest = np.empty(w, dtype=np.float32)
-        smallest = np.empty(w, dtype=np.float32)
+        # The farthest within k pixels west, east, north and south, d outermost; every
+        # maximum and minimum a select between two locals (the inner loops vectorise).
+        west = np.empty(w, dtype=np.float32)
+        east = np.empty(w, dtype=np.float32)
+        north = np.empty(w, dtype=np.float32)
+        south = np.empty(w, dtype=np.float32)
         for j in range(w):
-            largest[j] = max(max(row[j], up[j]), max(down[j], max(left[j], right[j])))
-            smallest[j] = min(min(row[j], up[j]), min(down[j], min(left[j], right[j])))
-        west = row.copy()
-        east = row.copy()
-        north = row.copy()
-        south = row.copy()
+            west[j] = row[j]
+            east[j] = row[j]
+            north[j] = row[j]
+            south[j] = row[j]
         for d in range(stride, k + stride, stride):
             d = min(d, k)
             west_d = zf[r, pad - d:pad - d + w]
@@ -302,20 +304,49 @@ def _classify(
             north_d = zf[r - d, pad:pad + w]
             south_d = zf[r + d, pad:pad + w]
             for j in range(w):
-                west[j] = max(west[j], west_d[j])
-                east[j] = max(east[j], east_d[j])
-                north[j] = max(north[j], north_d[j])
-                south[j] = max(south[j], south_d[j])
+                a = west_d[j]
+                b = east_d[j]
+                c = north_d[j]
+                e = south_d[j]
+                x = west[j]
+                y = east[j]
+                p = north[j]
+                q = south[j]
+                west[j] = a if a > x else x
+                east[j] = b if b > y else y
+                north[j] = c if c > p else p
+                south[j] = e if e > q else q
+        valid_row = valid[i]
+        edge_row = edge[i]
+        thin_row = thin[i]
+        other_row = other[i]
+        behind_row = behind[i]
+        has_k = k > 0
         for j in range(w):
             centre = row[j]
+            a = up[j]
+            b = down[j]
+            c = left[j]
+            e = right[j]
+            hi1 = a if a > b else b
+            hi2 = c if c > e else e
+            hi3 = hi1 if hi1 > hi2 else hi2
+            largest = hi3 if hi3 > centre else centre
+            lo1 = a if a < b else b
+            lo2 = c if c < e else e
+            lo3 = lo1 if lo1 < lo2 else lo2
+            smallest = lo3 if lo3 < centre else centre
             above = centre * grow + jump  # farther than this: a jump away from the camera
-            near_side = largest[j] > above
-            ok = valid[i, j]
-            edge[i, j] = ok & (near_side | (smallest[j] < centre * shrink - jump))
-            other[i, j] = min(largest[j] if near_side else smallest[j], hi_r)
-            back = max(min(west[j], east[j]), min(north[j], south[j]))
-            thin[i, j] = ok & (k > 0) & (back > above)
-            behind[i, j] = min(back, hi_r)
+            near_side = largest > above
+            ok = valid_row[j]
+            edge_row[j] = ok & (near_side | (smallest < centre * shrink - jump))
+            across = largest if near_side else smallest
+            other_row[j] = across if across < hi_r else hi_r
+            we = west[j] if west[j] < east[j] else east[j]
+            ns = north[j] if north[j] < south[j] else south[j]
+            back = we if we > ns else ns
+            thin_row[j] = ok & has_k & (back > above)
+            behind_row[j] = back if back < hi_r else hi_r
     return bad == 0
 
 
@@ -335,10 +366,9 @@ def _perturb(
     correlated field's Gaussians on a grid of ``cell`` pixels, read from the tables from the
     given offsets. ``specular`` is (H, W) or (1, 1) (none)."""
     h, w = z.shape
-    wrap_u = uniform.shape[0] - 1  # the tables' lengths are powers of two: i & wrap = i % len
-    wrap_g = normal.shape[0] - 1
     gw = w // cell + 2  # grid nodes per row of the correlated field
     has_specular = specular.shape[0] == h and specular.shape[1] == w
+    no_specular = np.zeros(w, dtype=np.bool_)
     drop_edge = np.float32(edge_drop)
     fly_until = np.float32(edge_drop + p_fly)
     fly_scale = np.float32(1.0 / p_fly) if p_fly > 0.0 else np.float32(0.0)
@@ -354,46 +384,109 @@ def _perturb(
     hi_r = np.float32(max_range)
     quantise = unit > 0.0
     inv_cell = 1.0 / cell
+    # Per column: the correlated field's cell and interpolation weights; the holes' block.
+    col_cell = np.empty(w, dtype=np.int64)
+    col_weights = np.empty((3, w))  # the left node's weight, the right one's, their norm
+    col_block = np.empty(w, dtype=np.int64)
+    for j in range(w):
+        gx = j * inv_cell
+        c0 = int(gx)
+        fx = gx - c0
+        wx0 = 1.0 - fx
+        col_cell[j] = c0
+        col_weights[0, j] = wx0
+        col_weights[1, j] = fx
+        col_weights[2, j] = wx0 * wx0 + fx * fx
+        col_block[j] = j // block_px
+    blocks = w // block_px + 1
     for i in nb.prange(h):
-        a0 = start_u + i * w
-        b0 = start_g + i * w
-        block = start_u + 7919 * (i // block_px) * (w // block_px + 1)
-        gy = i * inv_cell
-        r0 = int(gy)
-        fy = gy - r0
-        wy0 = 1.0 - fy
-        norm_y = wy0 * wy0 + fy * fy
-        n0 = start_c + r0 * gw
-        n1 = n0 + gw
-        for j in range(w):
-            u = uniform[(a0 + j) & wrap_u]
-            ub = u if block_px == 1 else uniform[(block + j // block_px) & wrap_u]
-            value = z[i, j]
-            on_edge = edge[i, j]
-            on_thin = thin[i, j]
-            shiny = has_specular and specular[i, j]
+        u_row = np.empty(w, dtype=np.float32)
+        _table_row(uniform, start_u + i * w, u_row)
+        ub_row = u_row
+        if block_px > 1:
+            block_values = np.empty(blocks, dtype=np.float32)
+            _table_row(uniform, start_u + 7919 * (i // block_px) * blocks, block_values)
+            ub_row = np.empty(w, dtype=np.float32)
+            for j in range(w):
+                ub_row[j] = block_values[col_block[j]]
+        noise = np.empty(w, dtype=np.float32)
+        _noise_row(normal, start_g + i * w, start_c, i, inv_cell, gw, share_c, share_i,
+                   col_cell, col_weights, noise)
+        shiny = specular[i] if has_specular else no_specular
+        z_row = z[i]
+        valid_row = valid[i]
+        edge_row = edge[i]
+        thin_row = thin[i]
+        other_row = other[i]
+        behind_row = behind[i]
+        out_row = out[i]
+        for j in range(w):  # branch-free, so that it vectorises
+            u = u_row[j]
+            ub = ub_row[j]
+            value = z_row[j]
+            on_edge = edge_row[j]
+            on_thin = thin_row[j]
             dropped = ((on_edge & (u < drop_edge)) | (on_thin & (ub < drop_thin))
-                       | (shiny & (u < drop_shiny)))
+                       | (shiny[j] & (u < drop_shiny)))
             flying = on_edge & (u >= drop_edge) & (u < fly_until)  # between the jump's sides
-            if flying:
-                value = value + (other[i, j] - value) * ((u - drop_edge) * fly_scale)
-            elif on_thin & (ub >= drop_thin) & (ub < smear_until):  # matched the background
-                value = value + (behind[i, j] - value) * ((ub - drop_thin) * smear_scale)
-            gx = j * inv_cell
-            c0 = int(gx)
-            fx = gx - c0
-            wx0 = 1.0 - fx
-            field = (wy0 * (wx0 * normal[(n0 + c0) & wrap_g]
-                            + fx * normal[(n0 + c0 + 1) & wrap_g])
-                     + fy * (wx0 * normal[(n1 + c0) & wrap_g]
-                             + fx * normal[(n1 + c0 + 1) & wrap_g]))
-            field /= np.sqrt(norm_y * (wx0 * wx0 + fx * fx))
-            noise = share_c * field + share_i * normal[(b0 + j) & wrap_g]
-            value += np.float32(noise) * value * value * gain
+            smeared = on_thin & (ub >= drop_thin) & (ub < smear_until)  # matched the background
+            flown = value + (other_row[j] - value) * ((u - drop_edge) * fly_scale)
+            smudged = value + (behind_row[j] - value) * ((ub - drop_thin) * smear_scale)
+            value = flown if flying else (smudged if smeared else value)
+            value += noise[j] * value * value * gain
             rounded = np.float32(np.rint(value * inverse_unit)) * unit
             value = rounded if quantise else value
-            keep = valid[i, j] & (not dropped) & (lo_r <= value) & (value <= hi_r)
-            out[i, j] = value if keep else np.float32(0.0)
+            keep = valid_row[j] & (not dropped) & (lo_r <= value) & (value <= hi_r)
+            out_row[j] = value if keep else np.float32(0.0)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _noise_row(
+    normal: NDArray[np.float32], start_g: int, start_c: int, i: int, inv_cell: float, gw: int,
+    share_c: float, share_i: float, col_cell: NDArray[np.int64],
+    col_weights: NDArray[np.float64], noise: NDArray[np.float32],
+) -> None:
+    """Row ``i`` of step 5's unit noise into ``noise``: ``share_i`` times the row's own
+    Gaussians (from ``start_g``) plus, if ``share_c`` > 0, ``share_c`` times the correlated
+    field, bilinear between the grid nodes of the rows above and below (``gw`` nodes a grid
+    row, from ``start_c``) and normalised back to unit variance."""
+    w = noise.shape[0]
+    own = np.empty(w, dtype=np.float32)
+    _table_row(normal, start_g, own)
+    if share_c <= 0.0:
+        for j in range(w):
+            noise[j] = np.float32(share_i * own[j])
+        return
+    gy = i * inv_cell
+    r0 = int(gy)
+    fy = gy - r0
+    wy0 = 1.0 - fy
+    norm_y = wy0 * wy0 + fy * fy
+    top = np.empty(gw + 1, dtype=np.float32)
+    bottom = np.empty(gw + 1, dtype=np.float32)
+    _table_row(normal, start_c + r0 * gw, top)
+    _table_row(normal, start_c + (r0 + 1) * gw, bottom)
+    for j in range(w):
+        c0 = col_cell[j]
+        wx0 = col_weights[0, j]
+        fx = col_weights[1, j]
+        field = (wy0 * (wx0 * top[c0] + fx * top[c0 + 1])
+                 + fy * (wx0 * bottom[c0] + fx * bottom[c0 + 1]))
+        field /= np.sqrt(norm_y * col_weights[2, j])
+        noise[j] = np.float32(share_c * field + share_i * own[j])
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _table_row(table: NDArray[np.float32], start: int, out: NDArray[np.float32]) -> None:
+    """``out[j] = table[(start + j) mod len(table)]`` (the length a power of two), as at
+    most two contiguous copies."""
+    size = table.shape[0]
+    w = out.shape[0]
+    s = start & (size - 1)
+    first = min(w, size - s)
+    out[:first] = table[s:s + first]
+    if first < w:
+        out[first:] = table[:w - first]
 
 
 _NO_SPECULAR = np.zeros((1, 1), dtype=np.bool_)
