@@ -143,6 +143,7 @@ def test_bad_inputs_name_the_field(detector, tmp_path):
         (lambda: TrainConfig(epochs=0), "epochs"),
         (lambda: TrainConfig(threads=0), "threads"),
         (lambda: TrainConfig(crop=100), "crop"),
+        (lambda: TrainConfig(ema_decay=1.0), "ema_decay"),
         (lambda: make_detector("mask-rcnn"), "backend"),
         (lambda: make_detector("learned", threads=0), "threads"),
         (lambda: make_detector("learned", threads=1.5), "threads"),

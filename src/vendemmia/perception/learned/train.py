@@ -59,6 +59,9 @@ class TrainConfig:
         input_width: the network input's width at inference (px, a multiple of 32): the
             scale the crops are drawn around and the exported model's.
         lr: peak learning rate; ``weight_decay``: AdamW's.
+        ema_decay: the exported weights are an exponential moving average of the trained
+            ones (batch-norm statistics included) with this decay per step (0: the last
+            step's weights).
         threads: PyTorch threads (None: all cores).
         render_seeds, calibration_seeds: scenes rendered for training / calibration.
     """
@@ -72,6 +75,7 @@ class TrainConfig:
     input_width: int = INPUT_WIDTH
     lr: float = 2e-3
     weight_decay: float = 1e-4
+    ema_decay: float = 0.998
     threads: int | None = None
     render_seeds: tuple[int, ...] = RENDER_SEEDS
     calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS
@@ -91,6 +95,8 @@ class TrainConfig:
             raise InputError("threads", f"must be a positive integer, got {self.threads!r}")
         if not self.lr > 0:
             raise InputError("lr", f"must be > 0, got {self.lr!r}")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise InputError("ema_decay", f"must be in [0, 1), got {self.ema_decay!r}")
         self.data, self.out = Path(self.data), Path(self.out)
 
 
@@ -267,6 +273,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
     net.train()
     params = [p for p in net.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    average = _weight_average(net, cfg.ema_decay)
     per_epoch = max(1, (len(real) + len(rendered)) // cfg.batch)
     total = per_epoch * cfg.epochs
     warmup = min(50, total // 10)
@@ -294,6 +301,8 @@ def train(cfg: TrainConfig, console=None) -> dict:
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            if average is not None:
+                average.update_parameters(net)
             smooth = parts[0] if smooth is None else 0.95 * smooth + 0.05 * parts[0]
             writer.writerow([step, step // per_epoch, f"{lr:.6g}",
                              *(f"{v:.5f}" for v in parts),
@@ -302,6 +311,8 @@ def train(cfg: TrainConfig, console=None) -> dict:
                 fh.flush()
             bar.update(task, advance=1, info=f"epoch {step // per_epoch + 1}/{cfg.epochs} "
                                              f"loss {smooth:.3f}")
+    if average is not None:
+        net = average.module
     net.eval()
     torch.save(net.state_dict(), cfg.out / STATE_NAME)
     onnx_path = export_onnx(net, cfg.out / MODEL_NAME, 3 * cfg.input_width // 4,
@@ -327,6 +338,8 @@ def train(cfg: TrainConfig, console=None) -> dict:
         "batch": cfg.batch,
         "crop": cfg.crop,
         "lr": cfg.lr,
+        "weight_decay": cfg.weight_decay,
+        "ema_decay": cfg.ema_decay,
         "threads": cfg.threads,
         "commit": _commit(),
         "data": str(cfg.data),
@@ -346,6 +359,16 @@ def train(cfg: TrainConfig, console=None) -> dict:
                   f"{meta['minutes']:.1f} min (calibration on {len(y)} detections, "
                   f"{int(y.sum())} right)")
     return meta
+
+
+def _weight_average(net, decay: float):
+    """The exponential moving average of ``net``'s weights and buffers (Polyak averaging;
+    ``torch.optim.swa_utils``), or None when ``decay`` is 0."""
+    if decay == 0.0:
+        return None
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    return AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(decay), use_buffers=True)
 
 
 def _render_with_instances(seeds, progress) -> list[tuple[np.ndarray, np.ndarray]]:
