@@ -19,7 +19,8 @@ def test_short_benchmark_gives_consistent_figures():
     figures = run_sim_benchmark(None, sim_seconds=0.1, repeats=1, frames=2)
     assert REQUIRED <= figures.keys()
     timed = {"mujoco_rtf", "mujoco_step_us", "world_step_us", "rgbd_clean_ms_640x480",
-             "rgbd_clean_ms_320x240", *REQUIRED}
+             "rgbd_clean_ms_320x240", "rgbd_vineyard_ms_640x480",
+             "rgbd_vineyard_clean_ms_640x480", *REQUIRED}
     assert all(math.isfinite(figures[key]) and figures[key] > 0 for key in timed)
     assert figures["steps"] == 50 and figures["dt"] == 0.002
     loop = harvest_loop_step(seconds=0.1, repeats=1, scenario="visible")

@@ -104,5 +104,8 @@ def format_sim_benchmark(figures: dict[str, Any]) -> str:
             f"{figures['rgbd_ms_target']:.0f} ms)",
             f"  RGB-D 320x240: {figures['rgbd_ms_320x240']:.1f} ms with depth noise, "
             f"{figures['rgbd_clean_ms_320x240']:.1f} ms clean",
+            f"  RGB-D 640x480, the vineyard's look and stereo depth: "
+            f"{figures['rgbd_vineyard_ms_640x480']:.1f} ms with depth noise, "
+            f"{figures['rgbd_vineyard_clean_ms_640x480']:.1f} ms clean",
         ]
     )

@@ -6,7 +6,9 @@ median of five runs less than one run). ``physics_rtf`` is the world's ``step`` 
 step, grasp/cut logic, sensor readout, state) with a zero command; ``mujoco_rtf`` is bare
 ``mj_step``; ``control_loop_rtf`` adds the caller's control tick (state → command) to every
 step; ``rgbd_ms_*`` are medians over ``repeats × frames`` frames timed one by one, the depth
-noise model included (``rgbd_clean_ms_*`` without it).
+noise model included (``rgbd_clean_ms_*`` without it); ``rgbd_vineyard_ms_640x480`` and
+``rgbd_vineyard_clean_ms_640x480`` the same for the same scene drawn with the vineyard's look
+and stereo depth (:meth:`~vendemmia.world.config.WorldConfig.vineyard`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Callable
 
 import mujoco
 
+from vendemmia.world.config import WorldConfig
 from vendemmia.world.simulation import VineyardSim
 from vendemmia.world.state import RobotCommand, WorldState
 
@@ -77,15 +80,25 @@ def run_sim_benchmark(
         out["control_loop_rtf"] = float("nan")
 
     for width, height in ((640, 480), (320, 240)):
-        sim.render("head_camera", width, height)  # warm-up: context creation
         for noise, key in ((True, "rgbd_ms"), (False, "rgbd_clean_ms")):
-            # Every frame timed on its own: the median of all of them, so that a burst of
-            # load on the shared machine moves it less than it would a mean.
-            samples = []
-            for _ in range(repeats * frames):
-                t0 = time.perf_counter()
-                sim.render("head_camera", width, height, noise=noise)
-                samples.append(time.perf_counter() - t0)
-            out[f"{key}_{width}x{height}"] = statistics.median(samples) * 1e3
+            out[f"{key}_{width}x{height}"] = _frame_ms(sim, width, height, noise,
+                                                       repeats * frames)
     sim.close()
+    vineyard = VineyardSim(scenario=scenario, seed=seed, config=WorldConfig.vineyard())
+    for noise, key in ((True, "rgbd_vineyard_ms"), (False, "rgbd_vineyard_clean_ms")):
+        out[f"{key}_640x480"] = _frame_ms(vineyard, 640, 480, noise, repeats * frames)
+    vineyard.close()
     return out
+
+
+def _frame_ms(sim: VineyardSim, width: int, height: int, noise: bool, count: int) -> float:
+    """Median ms of ``count`` head-camera frames of ``sim``, each timed on its own (a burst
+    of load on the shared machine moves a median less than a mean), after a warm-up frame
+    (the rendering context's creation)."""
+    sim.render("head_camera", width, height, noise=noise)
+    samples = []
+    for _ in range(count):
+        t0 = time.perf_counter()
+        sim.render("head_camera", width, height, noise=noise)
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples) * 1e3
