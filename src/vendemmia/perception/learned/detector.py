@@ -199,23 +199,25 @@ class LearnedDetector:
         scores = self.calibration(feats) if len(boxes) else np.zeros(0)
         height, width = rgb.shape[:2]
         sx, sy = width / size[1], height / size[0]
-        masks = post.full_masks(labels, len(boxes), (height, width))
+        up, regions = post.upsampled_labels(labels, len(boxes), (height, width))
         out = []
-        for k, mask in enumerate(masks):
+        for k, region in enumerate(regions):
             x0, y0, x1, y1 = boxes[k]
             u0, v0 = max(int(np.floor(x0 * sx)), 0), max(int(np.floor(y0 * sy)), 0)
             u1 = min(int(np.ceil(x1 * sx)) - 1, width - 1)
             v1 = min(int(np.ceil(y1 * sy)) - 1, height - 1)
-            if u1 < u0 or v1 < v0:
+            if u1 < u0 or v1 < v0 or region is None:
                 continue
-            # The mask kept inside its box (resizing the labels may spill a pixel over);
-            # ``full_masks`` gives each detection an array of its own, cleared in place.
-            mask[:v0] = False
-            mask[v1 + 1:] = False
-            mask[:, :u0] = False
-            mask[:, u1 + 1:] = False
-            if not mask[v0: v1 + 1, u0: u1 + 1].any():
+            # The mask kept inside its box (resizing the labels may spill a pixel over).
+            rows = slice(max(region[0].start, v0), min(region[0].stop, v1 + 1))
+            cols = slice(max(region[1].start, u0), min(region[1].stop, u1 + 1))
+            if rows.stop <= rows.start or cols.stop <= cols.start:
                 continue
+            inside = up[rows, cols] == k + 1
+            if not inside.any():
+                continue
+            mask = np.zeros((height, width), dtype=bool)
+            mask[rows, cols] = inside
             out.append(Detection(BUNCH, mask, float(scores[k]), (u0, v0, u1, v1), -1,
                                  tuple(float(f) for f in feats[k])))
         self.last_timing = {"network_s": t1 - t0, "instances_s": time.perf_counter() - t1}

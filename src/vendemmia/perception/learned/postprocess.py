@@ -174,18 +174,25 @@ def _logit(p: NDArray[np.float64]) -> NDArray[np.float64]:
 def full_masks(labels: NDArray[np.int32], n: int, size: tuple[int, int]
                ) -> list[NDArray[np.bool_]]:
     """Instances 1..n of work-size ``labels`` as (H, W) bool masks for ``size`` = (H, W)."""
-    h, w = size
-    if n == 0:
-        return []
-    up = cv2.resize(labels.astype(np.uint16), (w, h), interpolation=cv2.INTER_NEAREST)
-    objects = ndimage.find_objects(up, max_label=n)
+    up, objects = upsampled_labels(labels, n, size)
     out = []
     for k, sl in enumerate(objects):
-        m = np.zeros((h, w), dtype=bool)
+        m = np.zeros(up.shape, dtype=bool)
         if sl is not None:
             m[sl] = up[sl] == k + 1
         out.append(m)
     return out
+
+
+def upsampled_labels(labels: NDArray[np.int32], n: int, size: tuple[int, int]
+                     ) -> tuple[NDArray[np.uint16], list[tuple[slice, slice] | None]]:
+    """Work-size ``labels`` resized (nearest) to ``size`` = (H, W), and the bounding slices
+    of instances 1..n in it (None for an instance with no pixel left)."""
+    h, w = size
+    if n == 0:
+        return np.zeros((h, w), np.uint16), []
+    up = cv2.resize(labels.astype(np.uint16), (w, h), interpolation=cv2.INTER_NEAREST)
+    return up, ndimage.find_objects(up, max_label=n)
 
 
 def box_instances(boxes: NDArray[np.float64], peaks: NDArray[np.float64],
