@@ -262,6 +262,7 @@ def finish_rgbd_into(
             faint[q] = (1e-3 / brightest) ** (1.0 / shininess)
     flat_texture = texture.reshape(th * tw, texture.shape[2])
     draw_ground = paint_ground and height < 0.0
+    whole = 0.0 <= shininess <= 1024.0 and shininess == int(shininess)
     shallower = np.float32(1.0 - _UNDER_GROUND)  # nearer than this share of the depth
     flat_in = raw_rgb.reshape(h, 3 * w)
     flat_out = rgb.reshape(h, 3 * w)
@@ -361,7 +362,7 @@ def finish_rgbd_into(
                 for q in range(shiny):
                     cosine = cosines[q, j]
                     if cosine > faint[q]:  # (below it the highlight adds < 1e-3 grey level)
-                        power = cosine**shininess
+                        power = _power(cosine, shininess, whole)
                         s0 += specular_colours[q, 0] * power
                         s1 += specular_colours[q, 1] * power
                         s2 += specular_colours[q, 2] * power
@@ -372,6 +373,22 @@ def finish_rgbd_into(
                 for c in range(3):
                     value = sky_base[c] + sky_slope[c] * sin_e[j] + 0.5
                     row_out[j, c] = np.uint8(min(255.0, max(0.0, value)))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _power(x: float, exponent: float, whole: bool) -> float:
+    """``x ** exponent``; a whole ``exponent`` (``whole``) by repeated squaring, a few
+    multiplications instead of ``pow`` (the same value to a few units in the last place)."""
+    if not whole:
+        return x**exponent
+    n = int(exponent)
+    result = 1.0
+    while n:
+        if n & 1:
+            result *= x
+        x *= x
+        n >>= 1
+    return result
 
 
 @nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
