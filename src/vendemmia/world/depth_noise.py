@@ -288,15 +288,10 @@ def _classify(
         right = zf[r, pad + 1:pad + 1 + w]
         # The farthest within k pixels west, east, north and south, d outermost; every
         # maximum and minimum a select between two locals (the inner loops vectorise).
-        west = np.empty(w, dtype=np.float32)
-        east = np.empty(w, dtype=np.float32)
-        north = np.empty(w, dtype=np.float32)
-        south = np.empty(w, dtype=np.float32)
-        for j in range(w):
-            west[j] = row[j]
-            east[j] = row[j]
-            north[j] = row[j]
-            south[j] = row[j]
+        west = row.copy()
+        east = row.copy()
+        north = row.copy()
+        south = row.copy()
         for d in range(stride, k + stride, stride):
             d = min(d, k)
             west_d = zf[r, pad - d:pad - d + w]

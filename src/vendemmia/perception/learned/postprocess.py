@@ -187,10 +187,11 @@ def full_masks(labels: NDArray[np.int32], n: int, size: tuple[int, int]
 def upsampled_labels(labels: NDArray[np.int32], n: int, size: tuple[int, int]
                      ) -> tuple[NDArray[np.uint16], list[tuple[slice, slice] | None]]:
     """Work-size ``labels`` resized (nearest) to ``size`` = (H, W), and the bounding slices
-    of instances 1..n in it (None for an instance with no pixel left)."""
+    of instances 1..n in it (None for an instance with no pixel left); with none (n = 0),
+    an empty array and no slices."""
     h, w = size
     if n == 0:
-        return np.zeros((h, w), np.uint16), []
+        return np.zeros((0, 0), np.uint16), []
     up = cv2.resize(labels.astype(np.uint16), (w, h), interpolation=cv2.INTER_NEAREST)
     return up, ndimage.find_objects(up, max_label=n)
 
