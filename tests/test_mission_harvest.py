@@ -12,10 +12,12 @@ import wave
 import numpy as np
 import pytest
 
+from vendemmia.errors import InputError
 from vendemmia.mission.config import HarvestConfig
 from vendemmia.mission.run import RunOptions, run_harvest
 from vendemmia.record import fig5_data, harvest_series, read_bag
 from vendemmia.robot.farming_robot import JOINT_NAMES, arm_joint_names
+from vendemmia.world.depth_noise import DepthNoiseModel
 from vendemmia.world.scenario import generate_scene
 
 PAPER_SEQUENCE = ["head_scan", "move_to_view", "wrist_scan", "ask_help", "hand_guiding",
@@ -225,3 +227,25 @@ def test_the_arm_ends_at_its_observation_pose_carried_with_the_torso():
     here = harvest.tcp_position(attempt.arm)
     assert np.linalg.norm(here - harvest.observation_pose(attempt.arm).position) < 0.05
     harvest.close()
+
+
+def test_the_world_section_runs_the_harvest_in_the_vineyards_look(tmp_path):
+    """``[world] look = "vineyard"``: the row's look and stereo depth, and the target is
+    still harvested (on these frames its cut point is often not confident: with help)."""
+    from vendemmia.mission.harvest import Harvest
+
+    config = HarvestConfig.from_mapping({"harvest": {"max_bunches": 1},
+                                         "world": {"look": "vineyard"}})
+    harvest = Harvest("visible", 1, config)
+    assert harvest.sim.config.vineyard_look
+    assert harvest.sim.config.depth_noise == DepthNoiseModel.stereo()
+    harvest.close()
+    summary = run_harvest("visible", 1, config, tmp_path,
+                          options=RunOptions(record=False, echo=False))
+    assert summary["world"] == "vineyard"
+    attempt = _target_attempt(summary, "visible", 1)
+    assert attempt["outcome"] == "placed"
+    assert generate_scene("visible", 1).target in summary["harvested"]
+    with pytest.raises(InputError) as info:
+        HarvestConfig.from_mapping({"world": {"look": "photo"}})
+    assert info.value.field == "world.look"

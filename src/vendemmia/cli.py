@@ -1,7 +1,7 @@
 """The ``vendemmia`` command line.
 
     vendemmia harvest [--scenario S] [--seed N | --seeds A-B] [--config FILE] [--out DIR]
-                      [--viewer] [--video] [--no-record]
+                      [--world default|vineyard] [--viewer] [--video] [--no-record]
     vendemmia campaign SPEC [--workers K] [--ray ADDRESS|local] [--store PATH] [--out DIR]
                        [--retry-failed]
     vendemmia bench control [--ticks N] [--json PATH]
@@ -11,7 +11,8 @@
                               [--real PATH [--split all|train|calibration|validation]
                               [--min-score P]] [--model PATH] [--threads N] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
-                               [--batch N] [--input-width PX] [--threads N]
+                               [--batch N] [--input-width PX] [--encoder-lr-scale S]
+                               [--threads N]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
@@ -157,13 +158,15 @@ def _parse_seeds(text: str) -> list[int]:
 def _harvest(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from vendemmia.mission.config import HarvestConfig
+    from vendemmia.mission.config import HarvestConfig, WorldSettings
     from vendemmia.mission.console import progress_bar, seeds_table, summary_table
     from vendemmia.mission.run import RunOptions, new_run_folder, run_harvest
     from vendemmia.world.scenario import Scenario
 
     scenario = Scenario.parse(args.scenario).value
     config = HarvestConfig.from_toml(args.config) if args.config else HarvestConfig()
+    if args.world is not None:
+        config = config.model_copy(update={"world": WorldSettings(look=args.world)})
     seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
     console = Console()
     options = RunOptions(record=not args.no_record, video=args.video, viewer=args.viewer,
@@ -247,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
     harvest.add_argument("--seed", type=int, default=0)
     harvest.add_argument("--seeds", help="several runs one after the other, e.g. 0-19")
     harvest.add_argument("--config", metavar="FILE", help="a TOML file of settings")
+    harvest.add_argument("--world", choices=("default", "vineyard"),
+                         help="the world's look (default: the config's [world] look, "
+                              "else default); vineyard: the row's look and stereo depth")
     harvest.add_argument("--out", metavar="DIR", help="the run folder (default: runs/...)")
     harvest.add_argument("--viewer", action="store_true", help="MuJoCo's viewer (display)")
     harvest.add_argument("--video", action="store_true", help="the head camera as MP4")

@@ -17,6 +17,9 @@ default::
 
     [motion]
     linear_speed = 0.15       # m/s
+
+    [world]
+    look = "vineyard"         # or "default"
 """
 
 from __future__ import annotations
@@ -198,6 +201,15 @@ class FaultSettings(_Section):
     operator_lets_go_after: Positive | None = None
 
 
+class WorldSettings(_Section):
+    """Which world the harvest runs in: ``look = "default"`` (the frames the classical
+    perception was fitted on) or ``"vineyard"`` (the vineyard row's look and stereo depth,
+    :meth:`~vendemmia.world.config.WorldConfig.vineyard`). The physics, the scene and its
+    rules are the same in both."""
+
+    look: Literal["default", "vineyard"] = "default"
+
+
 class HarvestConfig(_Section):
     """Every setting of a harvest (see the module docstring)."""
 
@@ -206,6 +218,7 @@ class HarvestConfig(_Section):
     harvest: HarvestSettings = HarvestSettings()
     record: RecordSettings = RecordSettings()
     faults: FaultSettings = FaultSettings()
+    world: WorldSettings = WorldSettings()
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> HarvestConfig:

@@ -79,7 +79,7 @@ class Harvest:
             ``absent``).
         seed: the scene's seed.
         config: the harvest's settings (defaults: the paper's).
-        world_config: the world's settings.
+        world_config: the world's settings (default: those of ``config.world``'s look).
         controller_config: the controller's settings (defaults: Eq. 27's gains).
         speaker: where requests for help are spoken (default: printed only).
         observers: callbacks for the records.
@@ -92,6 +92,9 @@ class Harvest:
                  speaker: Speaker | None = None,
                  observers: Observers | None = None) -> None:
         self.config = config or HarvestConfig()
+        if world_config is None:
+            world_config = WorldConfig.vineyard() if self.config.world.look == "vineyard" \
+                else WorldConfig()
         self.sim = VineyardSim(world_config_with_faults(world_config, self.config.faults),
                                scenario, seed)
         self.sim.reset(scenario, seed, q0=observation_posture(self.sim.state().q))

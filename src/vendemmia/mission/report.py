@@ -69,6 +69,7 @@ def summarize(harvest: Harvest, scenario: str, seed: int, wall_s: float,
     return {
         "scenario": scenario,
         "seed": seed,
+        "world": "vineyard" if sim.config.vineyard_look else "default",
         "status": status,
         "stop_reason": harvest.stop_reason or error,
         "bunches_total": len(truth.bunches),
