@@ -19,7 +19,7 @@ from vendemmia.perception.types import BUNCH
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "wgisd-train"
 # The first validation photos of the fixed split (see docs/perception.md).
 N_PHOTOS = 4
-MIN_F1 = 0.75  # measured 0.810 with the shipped weights (0.725 with the 90-epoch ones)
+MIN_F1 = 0.75  # measured 0.786 with the shipped weights (0.725 with the 90-epoch ones)
 
 
 def _validation_photos():
