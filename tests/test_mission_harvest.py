@@ -249,3 +249,22 @@ def test_the_world_section_runs_the_harvest_in_the_vineyards_look(tmp_path):
     with pytest.raises(InputError) as info:
         HarvestConfig.from_mapping({"world": {"look": "photo"}})
     assert info.value.field == "world.look"
+
+
+def test_the_learned_detector_can_run_the_harvest(tmp_path):
+    """``[harvest] detector = "learned"``: the mission perceives with the shipped network
+    (peduncles found geometrically, as with the classical one) and the target is placed."""
+    from vendemmia.mission.harvest import Harvest
+    from vendemmia.perception.learned import LearnedDetector
+
+    config = HarvestConfig.from_mapping({"harvest": {"max_bunches": 1, "detector": "learned"}})
+    harvest = Harvest("visible", 0, config)
+    assert isinstance(harvest.perception.detector, LearnedDetector)
+    harvest.close()
+    summary = run_harvest("visible", 0, config, tmp_path,
+                          options=RunOptions(record=False, echo=False))
+    assert summary["detector"] == "learned"
+    assert _target_attempt(summary, "visible", 0)["outcome"] == "placed"
+    with pytest.raises(InputError) as info:
+        HarvestConfig.from_mapping({"harvest": {"detector": "neural"}})
+    assert info.value.field == "harvest.detector"

@@ -1,7 +1,8 @@
 """The ``vendemmia`` command line.
 
     vendemmia harvest [--scenario S] [--seed N | --seeds A-B] [--config FILE] [--out DIR]
-                      [--world default|vineyard] [--viewer] [--video] [--no-record]
+                      [--world default|vineyard] [--backend classical|learned] [--viewer]
+                      [--video] [--no-record]
     vendemmia campaign SPEC [--workers K] [--ray ADDRESS|local] [--store PATH] [--out DIR]
                        [--retry-failed]
     vendemmia bench control [--ticks N] [--json PATH]
@@ -167,6 +168,9 @@ def _harvest(args: argparse.Namespace) -> int:
     config = HarvestConfig.from_toml(args.config) if args.config else HarvestConfig()
     if args.world is not None:
         config = config.model_copy(update={"world": WorldSettings(look=args.world)})
+    if args.backend is not None:
+        config = config.model_copy(update={"harvest": config.harvest.model_copy(
+            update={"detector": args.backend})})
     seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
     console = Console()
     options = RunOptions(record=not args.no_record, video=args.video, viewer=args.viewer,
@@ -253,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     harvest.add_argument("--world", choices=("default", "vineyard"),
                          help="the world's look (default: the config's [world] look, "
                               "else default); vineyard: the row's look and stereo depth")
+    harvest.add_argument("--backend", choices=BACKENDS,
+                         help="perception's bunch detector (default: the config's "
+                              "[harvest] detector, else classical)")
     harvest.add_argument("--out", metavar="DIR", help="the run folder (default: runs/...)")
     harvest.add_argument("--viewer", action="store_true", help="MuJoCo's viewer (display)")
     harvest.add_argument("--video", action="store_true", help="the head camera as MP4")

@@ -108,6 +108,9 @@ class HarvestSettings(_Section):
             bunch.
         cut_retries: looks again after a failed cut before asking for help.
         min_score: perception's confidence threshold (paper: 0.9).
+        detector: perception's bunch detector: ``classical`` (the colour detector, fitted on
+            the default frames) or ``learned`` (the shipped network, one ONNX Runtime
+            thread; docs/perception.md).
         wrist_view_distance: m from the predicted peduncle to the wrist camera.
         max_bunches: stop after this many bunches attempted.
         max_help_requests: requests for help with one bunch before giving it up.
@@ -133,6 +136,7 @@ class HarvestSettings(_Section):
     patience: Positive = 60.0
     cut_retries: Annotated[int, Field(ge=0, le=5)] = 1
     min_score: Annotated[float, Field(ge=0.0, le=1.0)] = 0.9
+    detector: Literal["classical", "learned"] = "classical"
     wrist_view_distance: Positive = 0.3
     max_bunches: Annotated[int, Field(ge=1, le=100)] = 10
     max_help_requests: Annotated[int, Field(ge=1, le=20)] = 3

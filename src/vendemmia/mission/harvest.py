@@ -34,6 +34,7 @@ from vendemmia.mission.speech import Speaker
 from vendemmia.mission.steps import Steps
 from vendemmia.mission.viewpoint import WristViewPlanner
 from vendemmia.perception import Perception
+from vendemmia.perception.detector import Detector
 from vendemmia.robot import farming_robot_description, farming_robot_model
 from vendemmia.robot.farming_robot import BASE_JOINTS, JOINT_NAMES, TORSO_JOINTS, arm_joint_names
 from vendemmia.robot.kinematics import Pose
@@ -69,6 +70,16 @@ MAX_REJECTED_TICKS = 50
 # driver holds its last sample): one would otherwise stay in the wrench filter for good.
 # This many in a row (50 ms) is a safe stop.
 MAX_BAD_READINGS = 25
+
+
+def _detector(name: str) -> Detector | None:
+    """The bunch detector of ``HarvestSettings.detector`` (None: perception's default, the
+    classical one)."""
+    if name == "learned":
+        from vendemmia.perception.learned import LearnedDetector
+
+        return LearnedDetector(threads=1)
+    return None
 
 
 class Harvest:
@@ -107,7 +118,8 @@ class Harvest:
             WrenchProcessor(tool_inertia_from_model(model, arm.ft_site or ""), self.sim.dt)
             for arm in self.description.arms
         ])
-        self.perception = Perception(min_score=self.config.harvest.min_score)
+        self.perception = Perception(_detector(self.config.harvest.detector),
+                                     min_score=self.config.harvest.min_score)
         self.viewpoints = WristViewPlanner(model,
                                            distance=self.config.harvest.wrist_view_distance)
         self._ik_data = mujoco.MjData(model)
