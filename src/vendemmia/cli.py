@@ -133,7 +133,7 @@ def _train_perception(args: argparse.Namespace) -> int:
     epochs = {} if args.epochs is None else {"epochs": args.epochs}
     cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
                       threads=args.threads, batch=args.batch, input_width=args.input_width,
-                      encoder_lr_scale=args.encoder_lr_scale, **epochs)
+                      **epochs)
     train(cfg)
     return 0
 
@@ -342,8 +342,6 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--batch", type=int, default=8)
     tp.add_argument("--input-width", type=int, default=512,
                     help="the network input's width (px, a multiple of 32)")
-    tp.add_argument("--encoder-lr-scale", type=float, default=1.0,
-                    help="the encoder's learning rate as a share of the peak (default 1)")
     tp.add_argument("--threads", type=int, default=None,
                     help="PyTorch threads (default: all cores)")
     tp.set_defaults(handler=_train_perception)

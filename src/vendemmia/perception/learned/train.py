@@ -59,8 +59,6 @@ class TrainConfig:
         input_width: the network input's width at inference (px, a multiple of 32): the
             scale the crops are drawn around and the exported model's.
         lr: peak learning rate; ``weight_decay``: AdamW's.
-        encoder_lr_scale: the trained encoder blocks' learning rate as a share of ``lr``
-            (the decoder and heads take ``lr``): below 1 the ImageNet features move less.
         ema_decay: the exported weights are an exponential moving average of the trained
             ones (batch-norm statistics included) with this decay per step (0: the last
             step's weights).
@@ -77,7 +75,6 @@ class TrainConfig:
     input_width: int = INPUT_WIDTH
     lr: float = 2e-3
     weight_decay: float = 1e-4
-    encoder_lr_scale: float = 1.0
     ema_decay: float = 0.998
     threads: int | None = None
     render_seeds: tuple[int, ...] = RENDER_SEEDS
@@ -98,9 +95,6 @@ class TrainConfig:
             raise InputError("threads", f"must be a positive integer, got {self.threads!r}")
         if not self.lr > 0:
             raise InputError("lr", f"must be > 0, got {self.lr!r}")
-        if not 0.0 < self.encoder_lr_scale <= 1.0:
-            raise InputError("encoder_lr_scale",
-                             f"must be in (0, 1], got {self.encoder_lr_scale!r}")
         if not 0.0 <= self.ema_decay < 1.0:
             raise InputError("ema_decay", f"must be in [0, 1), got {self.ema_decay!r}")
         self.data, self.out = Path(self.data), Path(self.out)
@@ -204,18 +198,6 @@ def _box_loss(out, heat, sides, weight, heat_mask):
     return focal / n_pos, (w * (1.0 - giou)).sum() / n_box
 
 
-def _param_groups(net, encoder_lr_scale: float) -> list[dict]:
-    """The trainable parameters as AdamW's groups, each with its ``lr_scale``: the encoder's
-    ``encoder_lr_scale``, the decoder's and heads' 1 (one group when the scale is 1, so that
-    the training is the same as without groups)."""
-    trainable = [p for p in net.parameters() if p.requires_grad]
-    if encoder_lr_scale == 1.0:
-        return [{"params": trainable, "lr_scale": 1.0}]
-    encoder = {id(p) for p in net.encoder.parameters()}
-    return [{"params": [p for p in trainable if id(p) in encoder], "lr_scale": encoder_lr_scale},
-            {"params": [p for p in trainable if id(p) not in encoder], "lr_scale": 1.0}]
-
-
 def calibration_data(detector: LearnedDetector, photos: list[D.CocoImage],
                      rendered: list[tuple[np.ndarray, np.ndarray]]
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -289,8 +271,8 @@ def train(cfg: TrainConfig, console=None) -> dict:
     load_pretrained_encoder(net)
     net.freeze_stem()
     net.train()
-    opt = torch.optim.AdamW(_param_groups(net, cfg.encoder_lr_scale), lr=cfg.lr,
-                            weight_decay=cfg.weight_decay)
+    params = [p for p in net.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     average = _weight_average(net, cfg.ema_decay)
     per_epoch = max(1, (len(real) + len(rendered)) // cfg.batch)
     total = per_epoch * cfg.epochs
@@ -308,7 +290,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
             lr = cfg.lr * (min(1.0, (step + 1) / max(warmup, 1))
                            * 0.5 * (1.0 + np.cos(np.pi * frac)))
             for g in opt.param_groups:
-                g["lr"] = lr * g["lr_scale"]
+                g["lr"] = lr
             x, fg, core, box_t = _batch(real, rendered, rng, cfg)
             out = net(x)
             loss, parts = _loss(out[:, :2], fg, core)
@@ -357,7 +339,6 @@ def train(cfg: TrainConfig, console=None) -> dict:
         "crop": cfg.crop,
         "lr": cfg.lr,
         "weight_decay": cfg.weight_decay,
-        "encoder_lr_scale": cfg.encoder_lr_scale,
         "ema_decay": cfg.ema_decay,
         "threads": cfg.threads,
         "commit": _commit(),
