@@ -12,8 +12,7 @@
                               [--real PATH [--split all|train|calibration|validation]
                               [--min-score P]] [--model PATH] [--threads N] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
-                               [--batch N] [--input-width PX] [--encoder-lr-scale S]
-                               [--threads N]
+                               [--batch N] [--input-width PX] [--threads N]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
