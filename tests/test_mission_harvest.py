@@ -14,6 +14,7 @@ import pytest
 
 from vendemmia.errors import InputError
 from vendemmia.mission.config import HarvestConfig
+from vendemmia.mission.console import summary_table
 from vendemmia.mission.run import RunOptions, run_harvest
 from vendemmia.record import fig5_data, harvest_series, read_bag
 from vendemmia.robot.farming_robot import JOINT_NAMES, arm_joint_names
@@ -243,6 +244,7 @@ def test_the_world_section_runs_the_harvest_in_the_vineyards_look(tmp_path):
     summary = run_harvest("visible", 1, config, tmp_path,
                           options=RunOptions(record=False, echo=False))
     assert summary["world"] == "vineyard"
+    assert "vineyard world" in summary_table(summary).title
     attempt = _target_attempt(summary, "visible", 1)
     assert attempt["outcome"] == "placed"
     assert generate_scene("visible", 1).target in summary["harvested"]
@@ -264,6 +266,7 @@ def test_the_learned_detector_can_run_the_harvest(tmp_path):
     summary = run_harvest("visible", 0, config, tmp_path,
                           options=RunOptions(record=False, echo=False))
     assert summary["detector"] == "learned"
+    assert "learned detector" in summary_table(summary).title
     assert _target_attempt(summary, "visible", 0)["outcome"] == "placed"
     with pytest.raises(InputError) as info:
         HarvestConfig.from_mapping({"harvest": {"detector": "neural"}})

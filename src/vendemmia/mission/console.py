@@ -29,16 +29,18 @@ def progress_bar(console: Console, label: str, sim_limit: float
         yield update
 
 
-def _world(summary: dict[str, Any]) -> str:
-    """", vineyard world" in a title when the run was not in the default world."""
-    look = summary.get("world", "default")
-    return "" if look == "default" else f", {look} world"
+def _setting(summary: dict[str, Any]) -> str:
+    """What a title adds when the run was not in the default world or not with the default
+    detector, e.g. ", vineyard world, learned detector"."""
+    look, detector = summary.get("world", "default"), summary.get("detector", "classical")
+    return (("" if look == "default" else f", {look} world")
+            + ("" if detector == "classical" else f", {detector} detector"))
 
 
 def summary_table(summary: dict[str, Any]) -> Table:
     """One run's summary as a two-column table."""
     table = Table(title=f"harvest: {summary['scenario']}, seed {summary['seed']}"
-                        f"{_world(summary)} "
+                        f"{_setting(summary)} "
                         f"({summary['status']})", show_header=False)
     table.add_column("figure", style="bold")
     table.add_column("value")
@@ -66,7 +68,7 @@ def summary_table(summary: dict[str, Any]) -> Table:
 def seeds_table(summaries: list[dict[str, Any]]) -> Table:
     """A row per run and the totals (bunches harvested over bunches in the scenes)."""
     table = Table(title=f"harvest: {summaries[0]['scenario']}, {len(summaries)} seeds"
-                        f"{_world(summaries[0])}")
+                        f"{_setting(summaries[0])}")
     for name in ("seed", "harvested", "help", "hand-guiding s", "cycle s", "limit viol.",
                  "jump mm/s", "sim s", "wall s", "status"):
         table.add_column(name, justify="right")
