@@ -19,7 +19,7 @@ A spec is a TOML or YAML file::
     wrench_noise_duration = 1.0
 
 A variant's tables are those of :class:`~vendemmia.mission.config.HarvestConfig`
-(``release``, ``motion``, ``harvest``, ``record``, ``faults``), merged key by key over
+(``release``, ``motion``, ``harvest``, ``record``, ``faults``, ``world``), merged key by key over
 ``base``; a variant may also set its own ``timeout_s``. Instead of the grid, ``runs`` lists
 the runs one by one (``{scenario, seed, variant}``). Every run's configuration is validated
 when the spec is read: a bad value raises :class:`~vendemmia.errors.InputError` naming the
