@@ -103,9 +103,8 @@ class Harvest:
                  speaker: Speaker | None = None,
                  observers: Observers | None = None) -> None:
         self.config = config or HarvestConfig()
-        if world_config is None:
-            world_config = WorldConfig.vineyard() if self.config.world.look == "vineyard" \
-                else WorldConfig()
+        if world_config is None and self.config.world.look == "vineyard":
+            world_config = WorldConfig.vineyard()
         self.sim = VineyardSim(world_config_with_faults(world_config, self.config.faults),
                                scenario, seed)
         self.sim.reset(scenario, seed, q0=observation_posture(self.sim.state().q))

@@ -279,6 +279,7 @@ def _classify(
     # The farthest within k pixels, sampled every ``stride`` pixels (a background seen
     # through a gap narrower than the stride may be missed: thin structures are wider).
     stride = max(1, k // 6)
+    has_k = k > 0
     for i in nb.prange(h):
         r = i + pad
         row = zf[r, pad:pad + w]
@@ -316,7 +317,6 @@ def _classify(
         thin_row = thin[i]
         other_row = other[i]
         behind_row = behind[i]
-        has_k = k > 0
         for j in range(w):
             centre = row[j]
             a = up[j]
