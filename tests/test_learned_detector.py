@@ -79,8 +79,7 @@ def test_onnx_detections_equal_the_torch_models():
     from vendemmia.perception.learned.train import STATE_NAME
 
     path = default_model_path()
-    meta = json.loads(path.with_suffix(".json").read_text())
-    net = BunchNet(encoder=meta.get("encoder", "lite0"))
+    net = BunchNet()
     net.load_state_dict(torch.load(path.with_name(STATE_NAME), map_location="cpu",
                                    weights_only=True))
     net.eval()

@@ -13,7 +13,6 @@
                               [--min-score P]] [--model PATH] [--threads N] [--json PATH]
     vendemmia train perception [--data PATH] [--out PATH] [--seed N] [--epochs N]
                                [--batch N] [--input-width PX] [--threads N]
-                               [--encoder lite0|lite1]
     vendemmia render frames [--out DIR] [--shots visible:0,wrist:2,...]
 """
 
@@ -133,7 +132,7 @@ def _train_perception(args: argparse.Namespace) -> int:
     epochs = {} if args.epochs is None else {"epochs": args.epochs}
     cfg = TrainConfig(data=Path(args.data), out=Path(args.out), seed=args.seed,
                       threads=args.threads, batch=args.batch, input_width=args.input_width,
-                      encoder=args.encoder, **epochs)
+                      **epochs)
     train(cfg)
     return 0
 
@@ -344,8 +343,6 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the network input's width (px, a multiple of 32)")
     tp.add_argument("--threads", type=int, default=None,
                     help="PyTorch threads (default: all cores)")
-    tp.add_argument("--encoder", choices=("lite0", "lite1"), default="lite0",
-                    help="the EfficientNet-Lite encoder (default: the shipped model's)")
     tp.set_defaults(handler=_train_perception)
     return parser
 

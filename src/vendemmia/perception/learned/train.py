@@ -9,8 +9,8 @@
    probability :data:`PHOTO_SHARE`, else a render; loss = BCE + soft Dice on the mask
    head's two maps (ignored pixels left out) + the box head's centre focal loss and GIoU
    loss (:func:`_box_loss`, on the boxes of all bunches); AdamW with a cosine schedule;
-   the stem and the stride-4 blocks of the ImageNet-pretrained encoder (EfficientNet-Lite0
-   by default, ``encoder``) frozen. Seeded (NumPy and PyTorch).
+   the stem and first three blocks of the ImageNet-pretrained encoder frozen. Seeded (NumPy
+   and PyTorch).
 3. Export to ONNX; the scores' logistic calibration is fitted on the calibration photos
    (never trained on; the validation photos are used by nothing here) and the held-out
    renders, with the detector as shipped (ONNX Runtime, the same post-processing).
@@ -42,7 +42,6 @@ RENDER_SEEDS = tuple(range(1000, 1060))
 CALIBRATION_SEEDS = tuple(range(900, 912))
 PHOTO_SHARE = 0.6
 INPUT_WIDTH = 512
-ENCODER_VARIANTS = ("lite0", "lite1")  # network.ENCODERS' keys (no PyTorch here)
 GIOU_WEIGHT = 5.0
 STATE_NAME = "bunch_net.pt"
 
@@ -64,8 +63,6 @@ class TrainConfig:
             ones (batch-norm statistics included) with this decay per step (0: the last
             step's weights).
         threads: PyTorch threads (None: all cores).
-        encoder: the encoder's variant (``lite0``, ``lite1``: see
-            :data:`~vendemmia.perception.learned.network.ENCODERS`).
         render_seeds, calibration_seeds: scenes rendered for training / calibration.
     """
 
@@ -80,7 +77,6 @@ class TrainConfig:
     weight_decay: float = 1e-4
     ema_decay: float = 0.998
     threads: int | None = None
-    encoder: str = "lite0"
     render_seeds: tuple[int, ...] = RENDER_SEEDS
     calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS
     extra: dict = field(default_factory=dict)
@@ -97,9 +93,6 @@ class TrainConfig:
             raise InputError("seed", f"must be an integer >= 0, got {self.seed!r}")
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise InputError("threads", f"must be a positive integer, got {self.threads!r}")
-        if self.encoder not in ENCODER_VARIANTS:
-            raise InputError("encoder", f"expected one of {ENCODER_VARIANTS}, got "
-                             f"{self.encoder!r}")
         if not self.lr > 0:
             raise InputError("lr", f"must be > 0, got {self.lr!r}")
         if not 0.0 <= self.ema_decay < 1.0:
@@ -274,7 +267,7 @@ def train(cfg: TrainConfig, console=None) -> dict:
         rendered = D.render_samples(list(cfg.render_seeds), lambda: bar.advance(task))
         held_out = _render_with_instances(cfg.calibration_seeds, lambda: bar.advance(task))
     console.print(f"renders: {len(rendered)} training views, {len(held_out)} held-out views")
-    net = BunchNet(encoder=cfg.encoder)
+    net = BunchNet()
     load_pretrained_encoder(net)
     net.freeze_stem()
     net.train()
@@ -334,7 +327,6 @@ def train(cfg: TrainConfig, console=None) -> dict:
     meta = {
         "input_width": cfg.input_width,
         "head": "box",
-        "encoder": cfg.encoder,
         "calibration": calib.as_dict(),
         "calibration_detections": len(y),
         "calibration_right": int(y.sum()),
