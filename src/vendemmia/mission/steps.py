@@ -363,6 +363,7 @@ class Steps:
         if entering:
             distance = self.h.config.harvest.pre_grasp_distance
             self._goal = plan.pre_grasp_pose(self.grasp, distance)
+            self.looks = []  # after a failed cut, the looks start again
         result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "at pre-grasp")
