@@ -65,30 +65,6 @@ def test_occluded_follows_the_papers_sequence(occluded):
     assert s["operator_effort_Ns"] > 0.0 and s["operator_peak_force_N"] > 3.0
 
 
-def test_a_second_wrist_look_comes_from_the_other_side_before_asking():
-    from vendemmia.mission.harvest import Harvest
-    from vendemmia.mission.viewpoint import MIN_VIEW_SEPARATION_DEG
-
-    harvest = Harvest("occluded", 0, _config(wrist_looks=2))
-    try:
-        while harvest.machine.state not in ("ask_help", "pre_grasp") and not harvest.finished:
-            harvest.step()
-        triggers = [r.trigger for r in harvest.machine.history]
-        shots = [s.frame for s in harvest.observers.shots
-                 if s.frame.name.endswith("wrist_camera")]
-    finally:
-        harvest.close()
-    # The stem is wrapped in leaves: neither look finds it, and only then is help asked for.
-    assert triggers[-5:] == ["peduncle_predicted", "arrived", "look_again", "arrived",
-                             "no_cut_point"]
-    assert harvest.machine.state == "ask_help" and len(shots) == 2
-    point = harvest.steps.looks[0][0].look_at
-    sights = [(f.camera_to_world[:3, 3] - point) for f in shots]
-    sights = [v / np.linalg.norm(v) for v in sights]
-    angle = np.degrees(np.arccos(np.clip(sights[0] @ sights[1], -1.0, 1.0)))
-    assert angle >= MIN_VIEW_SEPARATION_DEG - 5.0  # the cameras placed by IK within 0.1 rad
-
-
 def test_the_bag_reads_back_and_agrees_with_the_summary(occluded):
     folder, s = occluded
     bag = read_bag(folder / "bag")

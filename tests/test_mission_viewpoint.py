@@ -131,31 +131,6 @@ def test_the_arm_on_the_bunch_side_first(planner) -> None:
     assert left.arm == "left" and left.eye[1] > 0.15
 
 
-def test_a_further_look_comes_from_another_side(planner) -> None:
-    from vendemmia.mission.viewpoint import MIN_VIEW_SEPARATION_DEG
-
-    bunch = _bunch_at([0.72, -0.08, 1.42])
-    first = planner.choose(bunch, Q0, HEAD_EYE)
-    second = planner.choose(bunch, Q0, HEAD_EYE, tried=(first,))
-    third = planner.choose(bunch, Q0, HEAD_EYE, tried=(first, second))
-    assert first is not None and second is not None
-    sights = [(v.eye - v.look_at) / np.linalg.norm(v.eye - v.look_at)
-              for v in (first, second)]
-    angle = np.degrees(np.arccos(np.clip(sights[0] @ sights[1], -1.0, 1.0)))
-    assert angle >= MIN_VIEW_SEPARATION_DEG
-    # The first view's side is the bunch's own (right); the further one crosses over.
-    assert np.sign(first.azimuth) != np.sign(second.azimuth)
-    if third is not None:
-        for v in (first, second):
-            sight = (v.eye - v.look_at) / np.linalg.norm(v.eye - v.look_at)
-            other = (third.eye - third.look_at) / np.linalg.norm(third.eye - third.look_at)
-            assert np.degrees(np.arccos(np.clip(sight @ other, -1, 1))) >= \
-                MIN_VIEW_SEPARATION_DEG
-    with pytest.raises(InputError) as e:
-        planner.candidates(bunch, Q0, HEAD_EYE, away_from=(np.array([np.nan, 0.0, 0.0]),))
-    assert e.value.field == "away_from"
-
-
 def test_out_of_reach_gives_none() -> None:
     planner = WristViewPlanner(azimuths_deg=(50.0,), elevations_deg=(-8.0, 0.0))
     assert planner.choose(_bunch_at([2.5, 0.0, 1.4]), Q0, HEAD_EYE) is None

@@ -112,10 +112,6 @@ class HarvestSettings(_Section):
             the default frames) or ``learned`` (the shipped network, one ONNX Runtime
             thread; docs/perception.md).
         wrist_view_distance: m from the predicted peduncle to the wrist camera.
-        wrist_looks: wrist-camera views of a bunch before asking for help, each from a
-            direction at least ``MIN_VIEW_SEPARATION_DEG`` (mission/viewpoint.py) from
-            those before (1: one look, as in the paper's Fig. 4; the second comes from the
-            bunch's other side, past whatever hid the stem from the first).
         max_bunches: stop after this many bunches attempted.
         max_help_requests: requests for help with one bunch before giving it up.
         max_sim_time: s of simulated time after which the run stops.
@@ -142,7 +138,6 @@ class HarvestSettings(_Section):
     min_score: Annotated[float, Field(ge=0.0, le=1.0)] = 0.9
     detector: Literal["classical", "learned"] = "classical"
     wrist_view_distance: Positive = 0.3
-    wrist_looks: Annotated[int, Field(ge=1, le=4)] = 1
     max_bunches: Annotated[int, Field(ge=1, le=100)] = 10
     max_help_requests: Annotated[int, Field(ge=1, le=20)] = 3
     max_sim_time: Positive = 240.0

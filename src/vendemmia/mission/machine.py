@@ -9,10 +9,9 @@ picture cannot disagree.
 
 The sequence for one bunch: a head scan; a confident cut point → harvest autonomously;
 none → bring the closer wrist camera to a viewing pose and look again → confident: harvest;
-none (and more wrist looks configured, ``harvest.wrist_looks``) → look again from another
-side → none → ask for help by speech and switch the arm to hand-guiding → when the operator
-lets go, take the tool's pose at that moment as the cut pose and finish autonomously (back to
-that pose if anything moved the free arm since, grasp, cut, place) → the next bunch. A goal that is
+none → ask for help by speech and switch the arm to hand-guiding → when the operator lets go,
+take the tool's pose at that moment as the cut pose and finish autonomously (back to that pose
+if anything moved the free arm since, grasp, cut, place) → the next bunch. A goal that is
 not reached asks for help; a failed cut looks again (up to the configured retries), then asks
 for help; an operator who does not come, or does not let go, within the patience time ends
 that bunch.
@@ -95,7 +94,6 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition("move_to_view", "goal_failed", "ask_help"),
     Transition("wrist_scan", "cut_point", "pre_grasp"),
     Transition("wrist_scan", "no_cut_point", "ask_help"),
-    Transition("wrist_scan", "look_again", "move_to_view"),
     Transition("ask_help", "asked", "hand_guiding"),
     Transition("ask_help", "gave_up", "retreat"),
     Transition("hand_guiding", "released", "grasp"),

@@ -24,7 +24,6 @@ from vendemmia.world.state import WorldState
 
 if TYPE_CHECKING:
     from vendemmia.mission.harvest import Harvest
-    from vendemmia.mission.viewpoint import WristView
 
 # m: the points the head looks at, one after the other, to scan the row in front
 ROW_GAZES = (np.array([0.8, -0.3, 1.2]), np.array([0.8, 0.0, 1.2]), np.array([0.8, 0.3, 1.2]))
@@ -73,7 +72,6 @@ class Steps:
         self.attempt: Attempt | None = None
         self.head: PerceptionResult | None = None
         self.target: BunchPerception | None = None
-        self.looks: list[tuple[WristView, PerceptionResult]] = []  # this series' wrist looks
         self.grasp: Pose | None = None
         self.release = ReleaseDetector(harvest.config.release)
         self.cut_wrench = np.zeros(3)  # N, the wrist's force when the cut was judged done
@@ -85,7 +83,6 @@ class Steps:
         self._settled_at: float | None = None  # s, when the hold check's raise arrived
         self._carry_goals: list[Pose] = []
         self._goal: Pose | None = None  # the current state's goal, planned on entering
-        self._view: WristView | None = None  # the wrist viewpoint being moved to
         self._entered = ""
         self._stiffness = float(np.min(harvest.controller.config.gains.stiffness[:3]))  # N/m
         self._handlers = {name: getattr(self, f"_{name}") for name in harvest.machine.states}
@@ -215,7 +212,6 @@ class Steps:
                       "ones within reach")
             return
         self.target, self.arm = bunch, arm
-        self.looks = []
         h.gaze = centroid
         if self.target.status is BunchStatus.CUT_POINT:
             self._aim(self.target.cut_point.position, "head")
@@ -260,13 +256,10 @@ class Steps:
         h = self.h
         if entering:
             seen_from = self.head.views[-1].camera_to_world[:3, 3]
-            view = h.viewpoints.choose(self.target, state.q, seen_from,
-                                       tuple(v for v, _ in self.looks))
+            view = h.viewpoints.choose(self.target, state.q, seen_from)
             if view is None:
-                self.fire("goal_failed", "no arm reaches a wrist viewpoint"
-                          + (" from another side" if self.looks else ""))
+                self.fire("goal_failed", "no arm reaches a wrist viewpoint")
                 return
-            self._view = view
             self.arm = self.attempt.arm = view.arm
             self.view_goal = Pose(view.tcp_position, quat_to_matrix(view.tcp_orientation))
         result = self._move(self.view_goal, entering)
@@ -277,9 +270,8 @@ class Steps:
         h = self.h
         if self._in_state() < h.config.harvest.settle_time:
             return
-        self.looks.append((self._view, self._look(f"{self.arm}_wrist_camera")))
-        fused = h.perception.fuse([r for r in (self.head, *(r for _, r in self.looks))
-                                   if r is not None])
+        wrist = self._look(f"{self.arm}_wrist_camera")
+        fused = h.perception.fuse([r for r in (self.head, wrist) if r is not None])
         centroid = self.attempt.centroid
         match = min(fused.bunches, default=None,
                     key=lambda b: float(np.linalg.norm(b.bunch.centroid - centroid)))
@@ -290,11 +282,7 @@ class Steps:
                       f"{match.cut_point.score:.2f}")
         else:
             status = "bunch not found" if match is None else match.status.value
-            if len(self.looks) < h.config.harvest.wrist_looks:
-                self.fire("look_again", f"wrist camera: no confident cut point ({status}); "
-                          "looking from another side")
-            else:
-                self.fire("no_cut_point", f"wrist camera: no confident cut point ({status})")
+            self.fire("no_cut_point", f"wrist camera: no confident cut point ({status})")
 
     # ------------------------------------------------------------------ the operator
 
@@ -363,7 +351,6 @@ class Steps:
         if entering:
             distance = self.h.config.harvest.pre_grasp_distance
             self._goal = plan.pre_grasp_pose(self.grasp, distance)
-            self.looks = []  # after a failed cut, the looks start again
         result = self._move(self._goal, entering)
         if result is not None:
             self.fire(result, self.failure if result == "goal_failed" else "at pre-grasp")
@@ -460,7 +447,6 @@ class Steps:
         if entering:
             distance = self.h.config.harvest.pre_grasp_distance
             self._goal = plan.pre_grasp_pose(self.grasp, distance)
-            self.looks = []  # after a failed cut, the looks start again
         result = self._move(self._goal, entering)
         if result == "arrived" and not self._retry_left():
             self.fire("help_needed", "backed off: no retry left")

@@ -48,7 +48,6 @@ AZIMUTHS_DEG = (50.0, 40.0, 60.0, 30.0, 70.0)  # away from the first view's line
 ELEVATIONS_DEG = (-8.0, 0.0, -16.0, 8.0)       # from the horizontal (negative: below)
 MAX_POSITION_ERROR = 0.01    # m, IK tolerance on the camera's position
 MAX_ORIENTATION_ERROR = 0.1  # rad, IK tolerance on the camera's orientation
-MIN_VIEW_SEPARATION_DEG = 45.0  # between a further look's line of sight and the earlier ones
 
 
 @dataclass(frozen=True)
@@ -178,8 +177,7 @@ class WristViewPlanner:
         return e + r @ t[:3, 3], matrix_to_quat(r @ t[:3, :3])
 
     def candidates(self, bunch: BunchPerception, q: ArrayLike, seen_from: ArrayLike,
-                   limit: int | None = None,
-                   away_from: tuple[FloatArray, ...] = ()) -> list[WristView]:
+                   limit: int | None = None) -> list[WristView]:
         """Reachable viewpoints of ``bunch``, best first.
 
         Args:
@@ -187,22 +185,12 @@ class WristViewPlanner:
             q: (21,) the robot's current joint positions (base pose, IK start).
             seen_from: (3,) world position of the camera of the first view.
             limit: stop after this many reachable viewpoints (None: all).
-            away_from: directions (3,) from a look-at point to an eye already used; only
-                viewpoints at least ``MIN_VIEW_SEPARATION_DEG`` from each are kept.
         """
         q0 = as_vector("q", q, len(JOINT_NAMES))
         target = look_at_point(bunch)
         eye0 = as_vector("seen_from", seen_from, 3)
-        min_cos = math.cos(math.radians(MIN_VIEW_SEPARATION_DEG))
-        used = [d / max(float(np.linalg.norm(d)), 1e-9) for d in
-                (as_vector("away_from", d, 3) for d in away_from)]
         out: list[WristView] = []
         for azimuth, elevation, arm in self._order(target, eye0):
-            if used:
-                eye = view_eye(target, eye0, azimuth, elevation, self.distance)
-                sight = (eye - target) / self.distance
-                if any(float(sight @ u) > min_cos for u in used):
-                    continue
             view = self._solve(arm, q0, target, eye0, azimuth, elevation)
             if view is not None:
                 out.append(view)
@@ -210,13 +198,10 @@ class WristViewPlanner:
                     break
         return out
 
-    def choose(self, bunch: BunchPerception, q: ArrayLike, seen_from: ArrayLike,
-               tried: tuple[WristView, ...] = ()) -> WristView | None:
-        """The best reachable viewpoint of ``bunch`` (None when no arm reaches one); with
-        ``tried``, the best whose line of sight is at least ``MIN_VIEW_SEPARATION_DEG``
-        from each of theirs (a further look, from elsewhere)."""
-        views = self.candidates(bunch, q, seen_from, limit=1,
-                                away_from=tuple(v.eye - v.look_at for v in tried))
+    def choose(self, bunch: BunchPerception, q: ArrayLike, seen_from: ArrayLike
+               ) -> WristView | None:
+        """The best reachable viewpoint of ``bunch`` (None when no arm reaches one)."""
+        views = self.candidates(bunch, q, seen_from, limit=1)
         return views[0] if views else None
 
     def _order(self, target: FloatArray, seen_from: FloatArray
