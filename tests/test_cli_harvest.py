@@ -49,3 +49,14 @@ def test_an_unknown_look_is_refused_by_the_parser(tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["harvest", "--world", "photo"])
     assert "--world" in capsys.readouterr().err
+
+
+def test_the_names_agree_across_the_parser_the_config_and_perception():
+    from typing import get_args
+
+    from vendemmia.mission.config import HarvestSettings, WorldSettings
+    from vendemmia.perception.detector import BACKENDS
+
+    assert cli.BACKENDS == BACKENDS
+    assert get_args(HarvestSettings.model_fields["detector"].annotation) == BACKENDS
+    assert get_args(WorldSettings.model_fields["look"].annotation) == cli.LOOKS

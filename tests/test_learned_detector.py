@@ -131,7 +131,7 @@ def test_platt_fit_orders_scores():
 
 
 def test_bad_inputs_name_the_field(detector, tmp_path):
-    from vendemmia.cli import make_detector
+    from vendemmia.perception.detector import make_detector
     from vendemmia.perception.learned.train import TrainConfig
 
     cases = [

@@ -27,6 +27,10 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+# perception.detector.BACKENDS, spelt here so that the parser does not import perception
+BACKENDS = ("classical", "learned")
+LOOKS = ("default", "vineyard")  # mission.config.WorldSettings.look's
+
 
 def _write_json(path: str | None, figures: dict[str, Any]) -> None:
     if path:
@@ -53,27 +57,9 @@ def _bench_sim(args: argparse.Namespace) -> int:
     return 0
 
 
-BACKENDS = ("classical", "learned")
-
-
-def make_detector(backend: str, peduncles: bool = True, model: str | None = None,
-                  threads: int = 1):
-    """The detector of a backend name (``classical`` or ``learned``; ``model``: an ONNX file
-    instead of the shipped one; ``threads``: the learned network's intra-op threads)."""
-    from vendemmia.errors import InputError
-
-    if backend == "classical":
-        from vendemmia.perception.colour_detector import ColourDetector
-
-        return ColourDetector()
-    if backend == "learned":
-        from vendemmia.perception.learned import LearnedDetector
-
-        return LearnedDetector(model, threads=threads, peduncles=peduncles)
-    raise InputError("backend", f"expected one of {BACKENDS}, got {backend!r}")
-
-
 def _eval_perception(args: argparse.Namespace) -> int:
+    from vendemmia.perception.detector import make_detector
+
     if args.real:
         from vendemmia.perception.learned.data import fixed_split, load_coco
         from vendemmia.perception.real_evaluation import evaluate_real, format_real
@@ -253,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     harvest.add_argument("--seed", type=int, default=0)
     harvest.add_argument("--seeds", help="several runs one after the other, e.g. 0-19")
     harvest.add_argument("--config", metavar="FILE", help="a TOML file of settings")
-    harvest.add_argument("--world", choices=("default", "vineyard"),
+    harvest.add_argument("--world", choices=LOOKS,
                          help="the world's look (default: the config's [world] look, "
                               "else default); vineyard: the row's look and stereo depth")
     harvest.add_argument("--backend", choices=BACKENDS,
@@ -315,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
                             help="learned backend: an ONNX model instead of the shipped one")
     perception.add_argument("--threads", type=int, default=1,
                             help="learned backend: ONNX Runtime's intra-op threads (default 1)")
-    perception.add_argument("--world", choices=("default", "vineyard"), default="default",
+    perception.add_argument("--world", choices=LOOKS, default="default",
                             help="simulated scenes: the default frames or the vineyard's look "
                                  "and stereo depth (WorldConfig.vineyard())")
     perception.add_argument("--json", metavar="PATH")

@@ -34,7 +34,7 @@ from vendemmia.mission.speech import Speaker
 from vendemmia.mission.steps import Steps
 from vendemmia.mission.viewpoint import WristViewPlanner
 from vendemmia.perception import Perception
-from vendemmia.perception.detector import Detector
+from vendemmia.perception.detector import make_detector
 from vendemmia.robot import farming_robot_description, farming_robot_model
 from vendemmia.robot.farming_robot import BASE_JOINTS, JOINT_NAMES, TORSO_JOINTS, arm_joint_names
 from vendemmia.robot.kinematics import Pose
@@ -72,16 +72,6 @@ MAX_REJECTED_TICKS = 50
 MAX_BAD_READINGS = 25
 
 
-def _detector(name: str) -> Detector | None:
-    """The bunch detector of ``HarvestSettings.detector`` (None: perception's default, the
-    classical one)."""
-    if name == "learned":
-        from vendemmia.perception.learned import LearnedDetector
-
-        return LearnedDetector(threads=1)
-    return None
-
-
 class Harvest:
     """One harvest in the simulated vineyard (see the module docstring).
 
@@ -117,7 +107,8 @@ class Harvest:
             WrenchProcessor(tool_inertia_from_model(model, arm.ft_site or ""), self.sim.dt)
             for arm in self.description.arms
         ])
-        self.perception = Perception(_detector(self.config.harvest.detector),
+        # The learned network on one ONNX Runtime thread: the loop runs beside it.
+        self.perception = Perception(make_detector(self.config.harvest.detector, threads=1),
                                      min_score=self.config.harvest.min_score)
         self.viewpoints = WristViewPlanner(model,
                                            distance=self.config.harvest.wrist_view_distance)

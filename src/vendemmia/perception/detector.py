@@ -46,3 +46,23 @@ def check_frame(frame: object) -> RgbdFrame:
     if not isinstance(frame, RgbdFrame):
         raise InputError("frame", f"expected an RgbdFrame, got {type(frame).__name__}")
     return frame
+
+
+BACKENDS = ("classical", "learned")  # the detectors :func:`make_detector` builds by name
+
+
+def make_detector(backend: str, peduncles: bool = True, model: str | None = None,
+                  threads: int = 1) -> Detector:
+    """The detector of a backend name: ``classical`` (:class:`~vendemmia.perception.
+    ColourDetector`) or ``learned`` (:class:`~vendemmia.perception.learned.LearnedDetector`;
+    ``model``: an ONNX file instead of the shipped one; ``threads``: the network's intra-op
+    threads; ``peduncles``: whether it looks for them, geometrically)."""
+    if backend == "classical":
+        from vendemmia.perception.colour_detector import ColourDetector
+
+        return ColourDetector()
+    if backend == "learned":
+        from vendemmia.perception.learned import LearnedDetector
+
+        return LearnedDetector(model, threads=threads, peduncles=peduncles)
+    raise InputError("backend", f"expected one of {BACKENDS}, got {backend!r}")
